@@ -103,3 +103,22 @@ def backproject_pixels(cam: CameraParams, depth_image: np.ndarray, rows: np.ndar
     cols = np.asarray(cols, dtype=int)
     uv = np.stack([cols, rows], axis=1).astype(float)
     return backproject(cam, uv, depth_image[rows, cols])
+
+
+def depth_at(depth_image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Depth at continuous pixels (N, 2): bilinear in inverse depth, which is exact on planes.
+
+    Reading the nearest pixel instead is off by the surface slope times half a pixel
+    (several mm at 1 m in a 128-pixel image).
+    """
+    uv = np.atleast_2d(np.asarray(uv, dtype=float))
+    h, w = depth_image.shape
+    u = np.clip(uv[:, 0], 0, w - 1)
+    v = np.clip(uv[:, 1], 0, h - 1)
+    u0 = np.minimum(np.floor(u).astype(int), w - 2)
+    v0 = np.minimum(np.floor(v).astype(int), h - 2)
+    fu, fv = u - u0, v - v0
+    inv = 1.0 / np.asarray(depth_image, dtype=float)
+    val = (inv[v0, u0] * (1 - fu) * (1 - fv) + inv[v0, u0 + 1] * fu * (1 - fv)
+           + inv[v0 + 1, u0] * (1 - fu) * fv + inv[v0 + 1, u0 + 1] * fu * fv)
+    return 1.0 / val

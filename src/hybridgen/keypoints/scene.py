@@ -75,12 +75,15 @@ def geom_seg_to_bodies(model, obj_ids: np.ndarray, obj_types: np.ndarray, geom_t
 
 
 def observe_env(env, camera: str, height: int, width: int) -> Observation:
-    """Observation from the project's simulator wrapper (``hybridgen.sim``)."""
+    """Observation from the project's simulator wrapper (``hybridgen.sim``).
+
+    Intrinsics come from :func:`camera_from_mujoco` rather than ``env.camera`` so that
+    back-projection uses this package's pixel convention (integer pixel centres,
+    principal point ``(W-1)/2``); a half-pixel mismatch is ~1.5 mm at 1 m.
+    """
     frame = env.render(camera=camera, height=height, width=width, depth=True, segmentation=True)
     if frame.depth is None or frame.seg is None:
         raise KeypointError(f"camera {camera!r}: the simulator returned no depth or segmentation")
-    cam = env.camera(camera, height, width)
-    params = CameraParams(K=np.asarray(cam.K, float), cam_to_world=np.asarray(cam.cam_to_world, float),
-                          height=height, width=width)
+    cam = camera_from_mujoco(env.mj_model, env.mj_data, camera, height, width)
     return Observation(rgb=np.asarray(frame.rgb), depth=np.asarray(frame.depth, float),
-                       seg=np.asarray(frame.seg, np.int32), camera=params, camera_name=camera)
+                       seg=np.asarray(frame.seg, np.int32), camera=cam, camera_name=camera)

@@ -1,0 +1,59 @@
+"""Body of ``hybridgen keypoints``: render a task scene, propose keypoints, write PNG + JSON.
+
+The CLI only parses arguments and calls :func:`run_keypoints`, so the same code path
+serves the command line, the pipeline and the tests.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..errors import ConfigError
+from .annotate import annotate, heatmap_image, save_png
+from .extract import extract_from_env
+from .proposal import ProposalConfig
+from .relevance import OpenClipDense, parse_clip_spec
+
+
+def build_encoder(clip: str | None, device: str = "cpu", input_size: int | None = None) -> OpenClipDense | None:
+    """``MODEL[:WEIGHTS]`` -> a dense CLIP encoder; None (mask source) when no spec is given."""
+    if clip is None:
+        return None
+    model, weights = parse_clip_spec(clip)
+    return OpenClipDense(model, weights, device=device, input_size=input_size)
+
+
+def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: str | Path = "kp.png",
+                  out_json: str | Path | None = "kp.json", camera: str = "agentview", height: int = 256,
+                  width: int = 256, bandwidth: float = 0.06, heatmap_png: str | Path | None = None,
+                  env=None) -> dict:
+    """Propose keypoints for ``task`` at reset ``seed``; returns the JSON record it writes.
+
+    ``clip`` (``MODEL[:WEIGHTS]``) selects the CLIP source; without it the simulator's
+    instance masks are used (no weights can be downloaded on these machines). ``env``
+    reuses an existing ``hybridgen.sim`` env instead of building one.
+    """
+    if height < 32 or width < 32:
+        raise ConfigError(f"image size {height}x{width}: expected at least 32x32")
+    encoder = build_encoder(clip)
+    own_env = env is None
+    if own_env:
+        from ..sim import make_env
+
+        env = make_env(task)
+    try:
+        env.reset(seed)
+        result, obs = extract_from_env(env, camera, height, width, ProposalConfig(bandwidth=bandwidth, seed=seed),
+                                       encoder, source_name=f"clip:{encoder.name}" if encoder else None)
+    finally:
+        if own_env:
+            env.close()
+    record = {"task": task, "seed": seed, **result.keypoints.to_dict(), "candidates": result.candidates}
+    save_png(annotate(obs.rgb, result.keypoints), out_png)
+    if heatmap_png is not None and result.heatmap is not None:
+        save_png(heatmap_image(result.heatmap), heatmap_png)
+    if out_json is not None:
+        Path(out_json).parent.mkdir(parents=True, exist_ok=True)
+        Path(out_json).write_text(json.dumps(record, indent=2))
+    return record
