@@ -1,0 +1,384 @@
+"""The env interface between generator and simulator (robosuite 1.5.2, Panda, OSC_POSE delta).
+
+Everything above this layer speaks poses (4x4), object names from the task spec, and
+7-D actions; nothing above it imports robosuite.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .. import geometry as G  # noqa: E402
+from ..errors import SimError  # noqa: E402
+from ..tasks import TaskSpec, get_task  # noqa: E402
+from .checks import get_check  # noqa: E402
+from .state import SimState  # noqa: E402
+
+CONTROL_FREQ = 20
+ROBOMIMIC_ROBOSUITE_TYPE = 1  # robomimic EnvType.ROBOSUITE_TYPE
+LOW_DIM_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "object")
+
+
+def _import_robosuite():
+    """Import robosuite quietly (its macro/robot-model warnings are noise for users)."""
+    for name in ("robosuite_logs", "robosuite"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    import robosuite
+
+    for name in ("robosuite_logs", "robosuite"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    return robosuite
+
+
+def controller_config() -> dict:
+    """BASIC composite controller with OSC_POSE delta input for the Panda."""
+    robosuite = _import_robosuite()
+    return robosuite.load_composite_controller_config(controller="BASIC", robot="Panda")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One rendered camera image, the right way up."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray | None = None  # (H, W) float32, metres along the optical axis
+    seg: np.ndarray | None = None  # (H, W) int32 MuJoCo body id, -1 for background
+
+
+@dataclass(frozen=True)
+class CameraParams:
+    """Pinhole intrinsics and camera-to-world pose (OpenCV axes: x right, y down, z forward)."""
+
+    K: np.ndarray
+    cam_to_world: np.ndarray
+    height: int
+    width: int
+
+
+class SimEnv:
+    """One robosuite scene of a task variant, with the operations data generation needs."""
+
+    def __init__(self, task: TaskSpec, env_kwargs: dict | None = None):
+        robosuite = _import_robosuite()
+        self.task = task
+        kwargs = dict(
+            robots="Panda",
+            controller_configs=controller_config(),
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            use_camera_obs=False,
+            use_object_obs=True,
+            reward_shaping=False,
+            control_freq=CONTROL_FREQ,
+            hard_reset=False,
+            ignore_done=True,
+            horizon=task.horizon,
+        )
+        kwargs.update(task.env_kwargs)
+        kwargs.update(env_kwargs or {})
+        self._env_kwargs = kwargs
+        self.env = robosuite.make(task.env_name, **kwargs)
+        self._obs: dict = self.env.reset()
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._fixture_defaults = {
+            name: (self.env.sim.model.body_pos[self._body(name)].copy(), self.env.sim.model.body_quat[self._body(name)].copy())
+            for name in task.fixtures
+        }
+        self._success_fn = get_check(task.success)
+        self._signal_fns = {sig: get_check(fn) for sig, fn in task.signals.items()}
+        arm = self.env.robots[0].part_controllers["right"]
+        self.max_dpos = float(np.asarray(arm.output_max)[0])
+        self.max_drot = float(np.asarray(arm.output_max)[3])
+
+    # ----------------------------------------------------------------- raw access
+    @property
+    def sim(self):
+        """robosuite's MjSim; re-read every time (resets from XML replace it)."""
+        return self.env.sim
+
+    @property
+    def mj_model(self) -> mujoco.MjModel:
+        return self.env.sim.model._model
+
+    @property
+    def mj_data(self) -> mujoco.MjData:
+        return self.env.sim.data._data
+
+    def _body(self, name: str) -> int:
+        body = self.task.objects.get(name, name)
+        bid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if bid < 0:
+            raise SimError(f"task {self.task.name}: body {body!r} (object {name!r}) is not in the model")
+        return bid
+
+    def body_id(self, name: str) -> int:
+        """MuJoCo body id of a task object (logical name) or of a raw body name."""
+        return self._body(name)
+
+    def env_args(self) -> dict:
+        """robomimic ``env_args``: enough to rebuild this env in robomimic or here."""
+        kwargs = {k: v for k, v in self._env_kwargs.items() if k != "robots"}
+        kwargs["robots"] = ["Panda"]
+        return {
+            "env_name": self.task.env_name,
+            "env_version": _robosuite_version(),
+            "type": ROBOMIMIC_ROBOSUITE_TYPE,
+            "env_kwargs": kwargs,
+            "hybridgen_task": self.task.name,
+        }
+
+    # ----------------------------------------------------------------- reset / state
+    def reset(self, seed: int) -> None:
+        """New scene drawn from the task's placement ranges; same seed, same scene."""
+        rng = np.random.default_rng(seed)
+        np.random.seed(seed % (2**32))  # robosuite's robot init noise uses the global RNG
+        self.env.rng = np.random.default_rng(seed)
+        for _ in range(100):
+            placements = {n: p.sample(rng) for n, p in self.task.movable.items()}
+            fixtures = {n: p.sample(rng) for n, p in self.task.fixtures.items()}
+            if self._separated(placements, fixtures):
+                break
+        else:
+            raise SimError(f"task {self.task.name}: no valid placement after 100 draws (min_separation too large?)")
+        self._place_fixtures(fixtures)
+        self._obs = self.env.reset()
+        self._place_movable(placements)
+        self.env.sim.forward()
+        self._obs = self.env._get_observations(force_update=True)
+
+    def _separated(self, movable: dict, fixtures: dict) -> bool:
+        pts = [np.array(v[:2]) for v in list(movable.values()) + list(fixtures.values())]
+        for i in range(len(pts)):
+            for j in range(i + 1, len(pts)):
+                if np.linalg.norm(pts[i] - pts[j]) < self.task.min_separation:
+                    return False
+        return True
+
+    def _table_xy(self) -> np.ndarray:
+        return np.asarray(getattr(self.env, "table_offset", (0.0, 0.0, 0.0)), dtype=float)[:2]
+
+    def _place_fixtures(self, fixtures: dict) -> None:
+        model = self.env.sim.model
+        for name, (x, y, rot) in fixtures.items():
+            bid = self._body(name)
+            pos, quat = self._fixture_defaults[name]
+            model.body_pos[bid] = np.array([*(self._table_xy() + [x, y]), pos[2]])
+            model.body_quat[bid] = _quat_z(rot)
+
+    def _place_movable(self, placements: dict) -> None:
+        data = self.env.sim.data
+        for name, (x, y, rot) in placements.items():
+            joint = self._free_joint(name)
+            qpos = data.get_joint_qpos(joint).copy()
+            qpos[:2] = self._table_xy() + [x, y]
+            qpos[3:7] = _quat_z(rot)
+            data.set_joint_qpos(joint, qpos)
+            data.set_joint_qvel(joint, np.zeros(6))
+
+    def _free_joint(self, name: str) -> str:
+        bid = self._body(name)
+        model = self.mj_model
+        # the free joint may sit on the object's root body, an ancestor of the logical body
+        while bid > 0:
+            adr = model.body_jntadr[bid]
+            if adr >= 0 and model.jnt_type[adr] == mujoco.mjtJoint.mjJNT_FREE:
+                return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, adr)
+            bid = model.body_parentid[bid]
+        raise SimError(f"task {self.task.name}: object {name!r} has no free joint to place it with")
+
+    def get_state(self) -> SimState:
+        model, data = self.mj_model, self.mj_data
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        physics = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, physics, spec)
+        return SimState(flat=np.array(self.env.sim.get_state().flatten()), model_xml=self.model_xml(), physics=physics)
+
+    def model_xml(self) -> str:
+        """Current model as MJCF (fixture poses included: saved from the live model)."""
+        return self.env.sim.model.get_xml()
+
+    def set_state(self, state: SimState, xml: bool = True) -> None:
+        """Restore a snapshot; reloads the model only when its XML differs from the live one."""
+        if xml and state.model_xml and state.model_xml != self.model_xml():
+            self.env.reset_from_xml_string(_fix_asset_paths(state.model_xml))
+            self._renderers.clear()
+        self.env.sim.reset()
+        self.env.sim.set_state_from_flattened(np.asarray(state.flat))
+        if state.physics is not None:
+            mujoco.mj_setState(self.mj_model, self.mj_data, np.asarray(state.physics), mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.env.sim.forward()
+        self._obs = self.env._get_observations(force_update=True)
+
+    # ----------------------------------------------------------------- step / signals
+    def step(self, action: np.ndarray) -> dict:
+        """Apply one 7-D action (6 arm deltas in [-1, 1], gripper: +1 closes) at 20 Hz."""
+        action = np.asarray(action, dtype=float)
+        if action.shape != (7,):
+            raise SimError(f"action has shape {action.shape}; expected (7,)")
+        try:
+            self._obs, _, _, _ = self.env.step(action)
+        except Exception as exc:  # MuJoCo instabilities surface as assorted errors
+            raise SimError(f"simulator step failed: {exc}") from exc
+        return self._obs
+
+    def observation(self) -> dict:
+        """The latest robosuite observation dict."""
+        return self._obs
+
+    def low_dim_obs(self) -> dict[str, np.ndarray]:
+        """The low-dim keys robomimic expects (``object`` is robosuite's ``object-state``)."""
+        o = self._obs
+        return {
+            "robot0_eef_pos": np.array(o["robot0_eef_pos"]),
+            "robot0_eef_quat": np.array(o["robot0_eef_quat"]),
+            "robot0_gripper_qpos": np.array(o["robot0_gripper_qpos"]),
+            "object": np.array(o["object-state"]),
+        }
+
+    def eef_pose(self) -> np.ndarray:
+        """World pose of the grip site: the frame the OSC controller moves."""
+        site = self.env.robots[0].eef_site_id["right"]
+        data = self.env.sim.data
+        return G.make_pose(np.array(data.site_xpos[site]), np.array(data.site_xmat[site]).reshape(3, 3))
+
+    def robot_base_pose(self) -> np.ndarray:
+        bid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, "robot0_base")
+        data = self.mj_data
+        return G.make_pose(np.array(data.xpos[bid]), np.array(data.xmat[bid]).reshape(3, 3))
+
+    def object_pose(self, name: str) -> np.ndarray:
+        bid = self._body(name)
+        data = self.mj_data
+        return G.make_pose(np.array(data.xpos[bid]), np.array(data.xmat[bid]).reshape(3, 3))
+
+    def object_poses(self) -> dict[str, np.ndarray]:
+        return {name: self.object_pose(name) for name in self.task.objects}
+
+    def term_signals(self) -> dict[str, int]:
+        return {sig: int(fn(self.env)) for sig, fn in self._signal_fns.items()}
+
+    def is_success(self) -> bool:
+        return bool(self._success_fn(self.env))
+
+    def gripper_opening(self) -> float:
+        """Finger separation in metres (0 = closed)."""
+        q = self._obs["robot0_gripper_qpos"]
+        return float(abs(q[0] - q[1]))
+
+    # ----------------------------------------------------------------- pose <-> action
+    def target_to_action(self, target: np.ndarray, gripper: float, current: np.ndarray | None = None) -> np.ndarray:
+        """Delta action that moves the grip site from ``current`` (default: now) toward ``target``.
+
+        Inverse of the controller's scaling: position / output_max, axis-angle / output_max,
+        in the robot base frame (BASIC OSC's input frame), clipped to [-1, 1].
+        """
+        cur = self.eef_pose() if current is None else current
+        rb = self.robot_base_pose()[:3, :3]
+        dpos = rb.T @ (target[:3, 3] - cur[:3, 3]) / self.max_dpos
+        drot = G.mat_to_axisangle(rb.T @ target[:3, :3] @ cur[:3, :3].T @ rb) / self.max_drot
+        return np.concatenate([np.clip(dpos, -1, 1), np.clip(drot, -1, 1), [float(gripper)]])
+
+    def action_to_target(self, action: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
+        """The pose a delta action commands from ``current`` (default: now)."""
+        cur = self.eef_pose() if current is None else current
+        rb = self.robot_base_pose()[:3, :3]
+        pos = cur[:3, 3] + rb @ (np.asarray(action[:3]) * self.max_dpos)
+        rot = rb @ G.axisangle_to_mat(np.asarray(action[3:6]) * self.max_drot) @ rb.T @ cur[:3, :3]
+        return G.make_pose(pos, rot)
+
+    # ----------------------------------------------------------------- rendering
+    def _renderer(self, height: int, width: int) -> mujoco.Renderer:
+        key = (height, width)
+        r = self._renderers.get(key)
+        if r is None or r.model is not self.mj_model:
+            r = mujoco.Renderer(self.mj_model, height=height, width=width)
+            self._renderers[key] = r
+        return r
+
+    def render(
+        self, camera: str = "agentview", height: int = 84, width: int = 84, depth: bool = False, segmentation: bool = False
+    ) -> Frame:
+        """RGB (and optionally metric depth / body-id segmentation) from a named camera."""
+        cam = self._camera_name(camera)
+        r = self._renderer(height, width)
+        r.update_scene(self.mj_data, camera=cam)
+        rgb = r.render().copy()
+        d = s = None
+        if depth:
+            r.enable_depth_rendering()
+            r.update_scene(self.mj_data, camera=cam)
+            d = r.render().astype(np.float32).copy()
+            r.disable_depth_rendering()
+        if segmentation:
+            r.enable_segmentation_rendering()
+            r.update_scene(self.mj_data, camera=cam)
+            raw = r.render().copy()
+            r.disable_segmentation_rendering()
+            s = np.full(raw.shape[:2], -1, dtype=np.int32)
+            is_geom = raw[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+            s[is_geom] = self.mj_model.geom_bodyid[raw[..., 0][is_geom]]
+        return Frame(rgb=rgb, depth=d, seg=s)
+
+    def _camera_name(self, camera: str) -> str:
+        aliases = {"eye_in_hand": "robot0_eye_in_hand", "agentview": "agentview"}
+        name = aliases.get(camera, camera)
+        if mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_CAMERA, name) < 0:
+            raise SimError(f"camera {camera!r} is not in the model of task {self.task.name}")
+        return name
+
+    def camera(self, camera: str, height: int, width: int) -> CameraParams:
+        """Intrinsics and extrinsics matching :meth:`render` at this size."""
+        cid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_CAMERA, self._camera_name(camera))
+        fovy = np.deg2rad(self.mj_model.cam_fovy[cid])
+        f = 0.5 * height / np.tan(fovy / 2)
+        K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+        rot = np.array(self.mj_data.cam_xmat[cid]).reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        return CameraParams(K=K, cam_to_world=G.make_pose(np.array(self.mj_data.cam_xpos[cid]), rot), height=height, width=width)
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+        self.env.close()
+
+
+def _quat_z(theta: float) -> np.ndarray:
+    return np.array([np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2)])
+
+
+def _robosuite_version() -> str:
+    robosuite = _import_robosuite()
+    return str(robosuite.__version__)
+
+
+def _fix_asset_paths(xml: str) -> str:
+    """Point mesh/texture paths of a saved model at this machine's robosuite install."""
+    robosuite = _import_robosuite()
+    root = os.path.dirname(robosuite.__file__)
+    tree = ET.fromstring(xml)
+    for elem in tree.iter():
+        path = elem.get("file")
+        if path and "robosuite" in path and not os.path.exists(path):
+            parts = path.replace("\\", "/").split("/")
+            idx = max(i for i, p in enumerate(parts) if p == "robosuite")
+            elem.set("file", os.path.join(root, *parts[idx + 1 :]))
+    return ET.tostring(tree, encoding="unicode")
+
+
+def make_env(task: str | TaskSpec, **env_kwargs) -> SimEnv:
+    """Build the simulator for a task variant name (see ``hybridgen tasks``)."""
+    spec = get_task(task) if isinstance(task, str) else task
+    return SimEnv(spec, env_kwargs or None)
+
+
+def env_args_json(env: SimEnv) -> str:
+    return json.dumps(env.env_args())

@@ -1,0 +1,82 @@
+"""Collect source demonstrations with a task's scripted expert; keep only successes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterator
+
+import numpy as np
+
+from ..dataset.record import Episode, Recorder
+from ..errors import SourceError, TaskError
+from ..sim.env import SimEnv
+from .expert import Phase, Style, run_phases
+from .square_expert import square_phases
+
+PhaseScript = Callable[[SimEnv, np.random.Generator], Iterator[Phase]]
+EXPERTS: dict[str, PhaseScript] = {"square": square_phases}
+
+
+@dataclass
+class CollectStats:
+    attempts: int = 0
+    successes: int = 0
+    sim_errors: int = 0
+
+    def as_dict(self) -> dict:
+        rate = self.successes / self.attempts if self.attempts else 0.0
+        return {"attempts": self.attempts, "successes": self.successes, "failed": self.attempts - self.successes - self.sim_errors,
+                "sim_errors": self.sim_errors, "success_rate": rate}
+
+
+def expert_for(env: SimEnv) -> PhaseScript:
+    try:
+        return EXPERTS[env.task.family]
+    except KeyError:
+        raise TaskError(f"no scripted expert for task family {env.task.family!r} (task {env.task.name})") from None
+
+
+def collect_one(env: SimEnv, seed: int, cameras=(), settle: int = 0) -> Episode:
+    """One scripted attempt from scene ``seed``; the episode says whether it succeeded."""
+    rng = np.random.default_rng(seed + 7919)
+    env.reset(seed)
+    rec = Recorder(env, cameras=cameras)
+    style = Style.sample(rng)
+    run_phases(env, expert_for(env)(env, rng), style, rng, rec.step)
+    # a few still steps after success, as a teleoperator lets go and waits
+    for _ in range(settle if rec.success_any else 0):
+        rec.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+    ep = rec.episode
+    ep.attrs["seed"] = seed
+    ep.success = rec.success_any and env.is_success()
+    return ep
+
+
+def collect(
+    env: SimEnv, n: int, seed: int = 0, max_attempts: int | None = None, cameras=(), on_demo=None
+) -> tuple[list[Episode], CollectStats]:
+    """Collect ``n`` successful demos; failed attempts are counted, not kept."""
+    limit = max_attempts or 5 * n + 10
+    stats = CollectStats()
+    demos: list[Episode] = []
+    for k in range(limit):
+        if len(demos) >= n:
+            break
+        stats.attempts += 1
+        try:
+            ep = collect_one(env, seed * 100003 + k, cameras=cameras, settle=int(np.random.default_rng(k).integers(3, 10)))
+        except Exception as exc:  # noqa: BLE001 - simulator instabilities are counted, not fatal
+            from ..errors import SimError
+
+            if not isinstance(exc, SimError):
+                raise
+            stats.sim_errors += 1
+            continue
+        if ep.success:
+            stats.successes += 1
+            demos.append(ep)
+            if on_demo is not None:
+                on_demo(ep)
+    if len(demos) < n:
+        raise SourceError(f"collected only {len(demos)} of {n} successful demos in {stats.attempts} attempts")
+    return demos, stats

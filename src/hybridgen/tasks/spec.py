@@ -1,0 +1,94 @@
+"""Task variants as data: objects, placement ranges, subtasks and the success test.
+
+A variant is a value, not a subclass: the simulator layer reads these fields to build and
+randomise the scene, and the generator reads the subtask list. Checks (success, term
+signals) are named here and implemented in ``hybridgen.sim.checks``, the only layer that
+touches robosuite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Uniform placement range relative to the table centre (metres, radians about z)."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+    rot: tuple[float, float] = (0.0, 0.0)
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        return (
+            float(rng.uniform(*self.x)),
+            float(rng.uniform(*self.y)),
+            float(rng.uniform(*self.rot)),
+        )
+
+    @property
+    def fixed(self) -> bool:
+        return self.x[0] == self.x[1] and self.y[0] == self.y[1] and self.rot[0] == self.rot[1]
+
+
+@dataclass(frozen=True)
+class Subtask:
+    """One object-centric subtask: its poses are expressed relative to ``object_ref``.
+
+    ``term_signal`` names the signal whose 0->1 change ends the subtask (None: the last
+    subtask, which ends with the demo). ``term_offset_range`` is MimicGen's random shift of
+    the boundary, redrawn every attempt.
+    """
+
+    object_ref: str
+    term_signal: str | None
+    term_offset_range: tuple[int, int] = (0, 0)
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Everything that defines one task variant."""
+
+    name: str
+    family: str
+    description: str
+    env_name: str
+    objects: dict[str, str]  # logical name -> MuJoCo body name
+    movable: dict[str, Placement]  # free-joint objects placed at reset
+    fixtures: dict[str, Placement]  # bodies moved in the model at reset (pose lives in model XML)
+    subtasks: tuple[Subtask, ...]
+    success: str  # name of a check in hybridgen.sim.checks
+    signals: dict[str, str] = field(default_factory=dict)  # signal -> check name
+    grasped: dict[str, str] = field(default_factory=dict)  # subtask object_ref -> object held during it
+    min_separation: float = 0.0  # minimum xy distance between movable objects and fixtures (m)
+    horizon: int = 600
+    env_kwargs: dict = field(default_factory=dict)
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(self.objects)
+
+    def summary(self) -> str:
+        """Human-readable one-block description (used by ``hybridgen tasks``)."""
+        lines = [f"{self.name}  ({self.env_name})  {self.description}"]
+        for name, body in self.objects.items():
+            place = self.movable.get(name) or self.fixtures.get(name)
+            kind = "movable" if name in self.movable else "fixture"
+            if place is None:
+                rng = "fixed (model default)"
+            else:
+                rng = f"x {_fmt(place.x)}  y {_fmt(place.y)}  rot {_fmt(place.rot)}"
+                if place.fixed:
+                    rng = "fixed " + rng
+            lines.append(f"    {name:<14} body {body:<16} {kind:<8} {rng}")
+        subs = " -> ".join(f"{s.object_ref}:{s.term_signal or 'end'}" for s in self.subtasks)
+        lines.append(f"    subtasks: {subs}")
+        lines.append(f"    success: {self.success}")
+        return "\n".join(lines)
+
+
+def _fmt(r: tuple[float, float]) -> str:
+    return f"[{r[0]:+.3f}, {r[1]:+.3f}]"
