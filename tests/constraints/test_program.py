@@ -1,0 +1,126 @@
+"""Program structure: typed stages, consistency rules, bundled answers, the check command."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.constraints import (
+    ConstraintRuleError, available_families, bundled_keypoints, bundled_program_text, extract_code, parse_program,
+)
+from hybridgen.constraints.check import check_file
+
+FN = "def {name}(end_effector, keypoints):\n    return np.linalg.norm(end_effector - keypoints[{k}])\n"
+
+
+def make(num: int, grasp: list[int], release: list[int], funcs: list[tuple[str, int]]) -> str:
+    head = f"num_stages = {num}\ngrasp_keypoints = {grasp}\nrelease_keypoints = {release}\n"
+    return head + "".join(FN.format(name=n, k=k) for n, k in funcs)
+
+
+def test_bundled_square_program_structure_and_costs() -> None:
+    assert "square" in available_families()
+    text = bundled_program_text("square_d2")  # variants share the family's answer
+    assert text.startswith("# BUNDLED ANSWER")
+    prog = parse_program(text, origin="bundled:square")
+    assert prog.num_stages == 3 and prog.grasp_keypoints == (0, -1, -1) and prog.release_keypoints == (-1, -1, 0)
+    assert [len(s.subgoals) for s in prog.stages] == [1, 1, 1]
+    assert [len(s.paths) for s in prog.stages] == [0, 2, 2]
+    assert prog.stages[0].is_grasp and not prog.stages[1].is_grasp
+    assert prog.max_keypoint_index == 4
+    keys = bundled_keypoints("square")
+    assert [k["index"] for k in keys] == [0, 1, 2, 3, 4]
+    # a scene where the constraints are satisfied exactly: nut centre 5 cm below peg top, on axis
+    peg_top, peg_base = np.array([0.2, 0.1, 0.95]), np.array([0.2, 0.1, 0.75])
+    centre = peg_top + [0, 0, -0.05]
+    kp = np.array([centre + [0.054, 0, 0], centre, peg_top, peg_base, centre + [-0.03325, 0, 0]])
+    s3 = prog.stages[2]
+    assert s3.subgoals[0](kp[0], kp) == pytest.approx(0.0, abs=1e-12)
+    assert s3.paths[1](kp[0], kp) == pytest.approx(-0.01, abs=1e-12)
+    assert prog.stages[1].paths[1](kp[0], kp) == pytest.approx(-0.01, abs=1e-12)
+    assert prog.stages[0].subgoals[0](kp[0] + [0, 0, 0.03], kp) == pytest.approx(0.03)
+    # the grasp helper delegates to the caller's grasp-cost function
+    assert prog.stages[1].paths[0](kp[0], kp, grasp_cost=lambda i: 10.0 + i) == 10.0
+
+
+def test_stages_sorted_and_docstrings_kept() -> None:
+    text = make(2, [1, -1], [-1, 1], [("stage2_subgoal_constraint2", 0), ("stage2_subgoal_constraint1", 2),
+                                      ("stage1_subgoal_constraint1", 1), ("stage2_path_constraint1", 0)])
+    prog = parse_program(text)
+    assert [c.name for c in prog.stages[1].subgoals] == ["stage2_subgoal_constraint1", "stage2_subgoal_constraint2"]
+    costs = prog.call_all(np.zeros(3), np.eye(3))
+    assert costs["stage2_subgoal_constraint1"] == pytest.approx(1.0)
+    assert len(costs) == 4
+
+
+@pytest.mark.parametrize("text,rule,line", [
+    (make(2, [0], [-1, -1], [("stage1_subgoal_constraint1", 0)]), "list-length", 2),
+    (make(2, [0, -1], [-1], [("stage1_subgoal_constraint1", 0)]), "list-length", 3),
+    (make(1, [-1], [0], [("stage1_subgoal_constraint1", 0)]), "release-order", 3),
+    (make(2, [0, -1], [0, -1], [("stage1_subgoal_constraint1", 0)]), "release-order", 3),
+    (make(2, [-1, 0], [0, -1], [("stage2_subgoal_constraint1", 0)]), "release-order", 3),
+    (make(2, [0, 1], [-1, -1], [("stage1_subgoal_constraint1", 0), ("stage2_subgoal_constraint1", 1)]),
+     "one-object", 3),
+    (make(1, [0], [-1], [("stage1_subgoal_constraint1", 0), ("stage1_subgoal_constraint2", 0)]),
+     "grasp-subgoal", 6),
+    (make(1, [0], [-1], []), "grasp-subgoal", None),
+    (make(1, [-1], [-1], [("stage3_subgoal_constraint1", 0)]), "stage-range", 4),
+    (make(1, [-1], [-1], [("stage1_subgoal_constraint1", 0)] * 2), "duplicate", 6),
+    (make(0, [], [], []), "num-stages", 1),
+    (make(1, [1.5], [-1], []), "list-type", 2),
+    ("grasp_keypoints = [-1]\nrelease_keypoints = [-1]\n", "missing", None),
+    ("num_stages = 1\nnum_stages = 2\n", "duplicate", 2),
+    ("num_stages = (\n", "syntax", 1),
+])
+def test_consistency_rules(text: str, rule: str, line: int | None) -> None:
+    with pytest.raises(ConstraintRuleError) as info:
+        parse_program(text)
+    assert info.value.rule == rule, str(info.value)
+    assert info.value.line == line, str(info.value)
+
+
+def test_keypoint_count_checked() -> None:
+    prog = parse_program(make(1, [-1], [-1], [("stage1_subgoal_constraint1", 6)]))
+    assert prog.max_keypoint_index == 6
+    prog.check_keypoints(7)
+    with pytest.raises(ConstraintRuleError, match="keypoint 6"):
+        prog.check_keypoints(6)
+
+
+def test_extract_code_from_model_answer() -> None:
+    body = make(1, [-1], [-1], [("stage1_subgoal_constraint1", 0)])
+    answer = f"Here is my plan.\n```python\n{body}```\nThe stages are simple."
+    assert extract_code(answer) == body
+    assert parse_program(answer).num_stages == 1
+    assert extract_code(body) == body
+
+
+def test_check_command_accepts_and_rejects(tmp_path: Path) -> None:
+    good = tmp_path / "good.py"
+    good.write_text(bundled_program_text("square"))
+    out = io.StringIO()
+    assert check_file(good, out=out) == 0
+    text = out.getvalue()
+    assert "ACCEPTED" in text and "stage 3 [release keypoint 0 at end]" in text
+    assert text.count(" cost ") == 7
+    bad = tmp_path / "bad.py"
+    bad.write_text(make(1, [-1], [-1], [("stage1_subgoal_constraint1", 0)]).replace(
+        "return np.linalg.norm", "x = [0] * 10**10\n    return np.linalg.norm"))
+    out = io.StringIO()
+    assert check_file(bad, out=out) == 1
+    assert "REJECTED" in out.getvalue() and "rule 'size'" in out.getvalue()
+    slow = tmp_path / "slow.py"
+    slow.write_text(make(1, [-1], [-1], []) + "def stage1_subgoal_constraint1(end_effector, keypoints):\n"
+                    "    for i in range(10**6):\n        for j in range(10**6):\n            x = i\n    return 0\n")
+    out = io.StringIO()
+    assert check_file(slow, time_limit=0.2, out=out) == 1
+    assert "timeout" in out.getvalue() and "line 6" in out.getvalue()
+    out = io.StringIO()
+    assert check_file(tmp_path / "missing.py", out=out) == 1
+    assert "cannot read" in out.getvalue()
+    out = io.StringIO()
+    assert check_file(good, num_keypoints=3, out=out) == 1
+    assert "keypoint 4" in out.getvalue()
