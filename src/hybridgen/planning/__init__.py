@@ -1,1 +1,24 @@
-"""planning stage."""
+"""Planning stage: constrained path planning for replannable segments (paper Eq. 1).
+
+``PathPlanner(PlannerConfig()).plan(start, goal, PlanningScene.from_mujoco(model, data, ...),
+constraints=[f(end_effector, keypoints) -> cost], keypoints=..., held_keypoints=[...])``
+returns a :class:`PlanResult` (targets at the control rate, cost terms, clearance, IK, timing).
+"""
+
+from .collision import AnalyticSDF, MujocoDistance, VoxelSDF
+from .config import PlannerConfig
+from .kinematics import PandaIK
+from .planner import PathPlanner, PlanResult, plan_path
+from .scene import PlanningScene
+
+__all__ = [
+    "AnalyticSDF",
+    "MujocoDistance",
+    "PandaIK",
+    "PathPlanner",
+    "PlanResult",
+    "PlannerConfig",
+    "PlanningScene",
+    "VoxelSDF",
+    "plan_path",
+]
