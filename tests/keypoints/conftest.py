@@ -6,6 +6,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+# Importing torchvision (open_clip imports it) after an EGL context exists segfaults with
+# the CUDA torch 2.14.1 / torchvision 0.29.1 build; importing it first is fine.
+try:  # pragma: no cover - depends on the optional [clip] extra
+    import open_clip  # noqa: F401
+except ImportError:
+    pass
+
 import numpy as np
 import pytest
 

@@ -100,12 +100,24 @@ class OpenClipDense:
             raise ConfigError(
                 f"could not build open_clip model {model_name!r} with pretrained={pretrained!r}: {exc}"
             ) from exc
+        self._setup(model, open_clip.get_tokenizer(model_name), torch,
+                    model_name if pretrained is None else f"{model_name}:{pretrained}", device, input_size)
+
+    @classmethod
+    def from_open_clip(cls, model, tokenizer, name: str = "open_clip", device: str = "cpu",
+                       input_size: int | None = None) -> OpenClipDense:
+        """Wrap an already built open_clip model (custom loaders, or one model at several input sizes)."""
+        self = cls.__new__(cls)
+        self._setup(model, tokenizer, require_package("torch", extra="clip"), name, device, input_size)
+        return self
+
+    def _setup(self, model, tokenizer, torch, name: str, device: str, input_size: int | None) -> None:
         model.eval()
         visual = model.visual
         if not hasattr(visual, "transformer") or getattr(visual, "attn_pool", None) is not None:
-            raise ConfigError(f"{model_name!r}: only plain open_clip ViT towers (no attention pooling) are supported")
-        self._m = _Loaded(model, open_clip.get_tokenizer(model_name), torch)
-        self.name = model_name if pretrained is None else f"{model_name}:{pretrained}"
+            raise ConfigError(f"{name!r}: only plain open_clip ViT towers (no attention pooling) are supported")
+        self._m = _Loaded(model, tokenizer, torch)
+        self.name = name
         self.device = device
         native = visual.image_size if isinstance(visual.image_size, int) else visual.image_size[0]
         self.patch = visual.patch_size if isinstance(visual.patch_size, int) else visual.patch_size[0]

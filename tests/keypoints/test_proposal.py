@@ -1,0 +1,188 @@
+"""Proposal on a tiny rendered two-box scene: mask source, CLIP source with planted relevance, binding."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from hybridgen.errors import ConfigError, KeypointError
+from hybridgen.keypoints import (
+    MujocoViewer,
+    ProposalConfig,
+    annotate,
+    positions_from_poses,
+    propose_keypoints,
+    save_png,
+    world_positions,
+)
+from hybridgen.keypoints.camera import project
+
+from .conftest import WORKSPACE, body_surface_distance
+
+
+@pytest.fixture(scope="module")
+def scene(tiny):
+    model, data = tiny
+    viewer = MujocoViewer(model, 96, 128)
+    obs = viewer.observe(data, "cam")
+    viewer.close()
+    ids = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in ("boxA", "boxB", "hand")}
+    return model, data, obs, ids
+
+
+def _cfg(**kw) -> ProposalConfig:
+    return ProposalConfig(workspace=WORKSPACE, **kw)
+
+
+def test_mask_proposal_on_surfaces_and_numbered(scene):
+    model, data, obs, ids = scene
+    objects = {"red": ids["boxA"], "blue": ids["boxB"]}
+    res = propose_keypoints(obs, model, data, objects, _cfg(), eef_site="grip")
+    kps = res.keypoints
+    assert kps.source == "mask" and res.heatmap is None and res.candidates == 10
+    assert [k.index for k in kps.keypoints] == list(range(len(kps)))
+    k0 = kps.keypoints[0]
+    assert k0.body == "hand" and k0.label == "end_effector" and np.allclose(k0.world, [0.0, 0.1, 0.4])
+    rest = kps.keypoints[1:]
+    assert {k.body for k in rest} == {"boxA", "boxB"}
+    for k in rest:
+        assert body_surface_distance(model, data, k.body_id, k.world) < 0.01
+        # the stored pixel is where the point projects
+        uv, _ = project(obs.camera, k.world[None])
+        assert np.abs(uv[0] - np.array(k.pixel)).max() <= 0.5 + 1e-6
+    # numbered by image position (rows, then columns)
+    rows = [k.pixel[1] for k in rest]
+    assert rows == sorted(rows)
+    # Mean Shift at 0.06 m leaves no two keypoints of the set closer than the bandwidth
+    pts = kps.world[1:]
+    gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts))
+    assert gaps.min() >= 0.06 - 1e-9
+    # a small bandwidth keeps more of the 10 candidates
+    finer = propose_keypoints(obs, model, data, objects, _cfg(bandwidth=0.02), eef_site="grip").keypoints
+    assert len(finer) > len(kps)
+    json.dumps(kps.to_dict())
+
+
+def test_mask_proposal_is_deterministic(scene):
+    model, data, obs, ids = scene
+    a = propose_keypoints(obs, model, data, {"red": ids["boxA"]}, _cfg(seed=3), eef_site="grip").keypoints
+    b = propose_keypoints(obs, model, data, {"red": ids["boxA"]}, _cfg(seed=3), eef_site="grip").keypoints
+    assert a.to_dict() == b.to_dict()
+
+
+def test_workspace_filter_drops_outside_candidates(scene):
+    model, data, obs, ids = scene
+    objects = {"red": ids["boxA"], "blue": ids["boxB"]}
+    # a box covering only x > 0 keeps boxA (x = 0.2) and drops boxB (x = -0.2)
+    cfg = ProposalConfig(workspace=((0.0, -1.0, -1.0), (1.0, 1.0, 1.0)), bandwidth=0.02)
+    kps = propose_keypoints(obs, model, data, objects, cfg, eef_site="grip").keypoints
+    assert {k.body for k in kps.keypoints[1:]} == {"boxA"}
+    with pytest.raises(KeypointError, match="outside the workspace"):
+        propose_keypoints(obs, model, data, objects, ProposalConfig(workspace=((5, 5, 5), (6, 6, 6))), eef_site="grip")
+    with pytest.raises(ConfigError):
+        ProposalConfig(workspace=((0, 0, 0), (0, 1, 1)))
+
+
+def test_invisible_or_missing_objects_raise(scene):
+    model, data, obs, ids = scene
+    with pytest.raises(KeypointError, match="is visible in camera"):
+        propose_keypoints(obs, model, data, {"hand": ids["hand"] + 100}, _cfg(), eef_site="grip")
+    with pytest.raises(KeypointError, match="needs the task objects"):
+        propose_keypoints(obs, model, data, {}, _cfg(), eef_site="grip")
+    with pytest.raises(KeypointError, match="end-effector site"):
+        propose_keypoints(obs, model, data, {"red": ids["boxA"]}, _cfg(), eef_site="nope")
+
+
+class PixelPlantedEncoder:
+    """An 8x8 patch grid whose patches over the ``target`` pixels point along the text embedding."""
+
+    def __init__(self, target_mask: np.ndarray, dim: int = 8):
+        self.mask = target_mask
+        self.text = np.eye(dim)[0]
+        self.dim = dim
+
+    def encode_text(self, text: str) -> np.ndarray:
+        return self.text
+
+    def encode_image(self, rgb: np.ndarray) -> np.ndarray:
+        h, w = self.mask.shape
+        g = 8
+        cover = self.mask.reshape(g, h // g, g, w // g).mean(axis=(1, 3))  # share of target pixels per patch
+        feats = np.zeros((g, g, self.dim))
+        feats[..., 0] = cover
+        feats[..., 1] = 1.0 - cover
+        return feats
+
+
+def test_clip_source_follows_planted_relevance(scene):
+    model, data, obs, ids = scene
+    objects = {"red": ids["boxA"], "blue": ids["boxB"]}
+    enc = PixelPlantedEncoder(obs.seg == ids["boxB"])
+    res = propose_keypoints(obs, model, data, objects, _cfg(), encoder=enc, text="the blue box", eef_site="grip")
+    kps = res.keypoints
+    assert kps.source == "clip" and res.heatmap.shape == obs.seg.shape
+    # the heatmap is high on the blue box and ~0 on the red one; the top-ranked keypoint (1) lies on it
+    on_b, on_a = res.heatmap[obs.seg == ids["boxB"]], res.heatmap[obs.seg == ids["boxA"]]
+    assert on_b.mean() > 0.2 and np.abs(on_a).max() < 0.05
+    assert kps.keypoints[1].body == "boxB"
+    scores = [k.score for k in kps.keypoints[1:]]
+    assert scores == sorted(scores, reverse=True)
+    assert kps.keypoints[1].score > 0.3
+    assert all(k.score < 0.05 for k in kps.keypoints[1:] if k.body == "boxA")
+    for k in kps.keypoints[1:]:
+        assert body_surface_distance(model, data, k.body_id, k.world) < 0.01
+    # without task objects the CLIP source may use any non-robot body pixel, still ranked by relevance
+    free = propose_keypoints(obs, model, data, {}, _cfg(clip_clusters=6), encoder=enc, text="x", eef_site="grip").keypoints
+    assert free.keypoints[1].body == "boxB"
+    assert propose_keypoints(obs, model, data, objects, _cfg(max_keypoints=1), encoder=enc,
+                             text="x", eef_site="grip").keypoints.bodies == ["hand", "boxB"]
+    with pytest.raises(KeypointError, match="task description"):
+        propose_keypoints(obs, model, data, objects, _cfg(), encoder=enc, text="", eef_site="grip")
+
+
+def test_keypoints_follow_their_body(scene):
+    model, _, obs, ids = scene
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    objects = {"red": ids["boxA"], "blue": ids["boxB"]}
+    kps = propose_keypoints(obs, model, data, objects, _cfg(bandwidth=0.02), eef_site="grip").keypoints
+    before = world_positions(kps, model, data)
+    assert np.allclose(before, kps.world)
+    # move boxA: translate and turn 90 degrees about z via its free joint
+    adr = model.jnt_qposadr[model.body_jntadr[ids["boxA"]]]
+    data.qpos[adr:adr + 3] = [0.1, 0.3, 0.05]
+    data.qpos[adr + 3:adr + 7] = [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]
+    mujoco.mj_forward(model, data)
+    after = world_positions(kps, model, data)
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    for k, p0, p1 in zip(kps.keypoints, before, after):
+        if k.body == "boxA":
+            assert np.allclose(p1, rot @ (p0 - [0.2, 0.0, 0.05]) + [0.1, 0.3, 0.05], atol=1e-9)
+            assert body_surface_distance(model, data, k.body_id, p1) < 0.01
+        else:
+            assert np.allclose(p1, p0)
+    # the same from hypothetical poses (what the planner does with a grasped object)
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rot, [0.1, 0.3, 0.05]
+    assert np.allclose(positions_from_poses(kps, {"boxA": pose}), after, atol=1e-9)
+
+
+def test_annotated_png_has_white_numbered_boxes(scene, tmp_path):
+    from PIL import Image
+
+    model, data, obs, ids = scene
+    kps = propose_keypoints(obs, model, data, {"red": ids["boxA"], "blue": ids["boxB"]}, _cfg(),
+                            eef_site="grip").keypoints
+    img = annotate(obs.rgb, kps)
+    assert img.shape == obs.rgb.shape and img.dtype == np.uint8
+    for k in kps.keypoints:
+        u, v = k.pixel
+        patch = img[max(v - 6, 0):v + 7, max(u - 6, 0):u + 7].reshape(-1, 3)
+        assert (patch == 255).all(axis=1).any()  # white box
+        assert ((patch[:, 0] > 150) & (patch[:, 1] < 100) & (patch[:, 2] < 100)).any()  # red digit
+    assert not np.array_equal(img, obs.rgb) and np.array_equal(obs.rgb, obs.rgb.copy())
+    path = save_png(img, tmp_path / "sub" / "kp.png")
+    assert np.array_equal(np.asarray(Image.open(path).convert("RGB")), img)
