@@ -44,7 +44,7 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
         env = make_env(task)
     try:
         env.reset(seed)
-        result, obs = extract_from_env(env, camera, height, width, ProposalConfig(bandwidth=bandwidth, seed=seed),
+        result, obs = extract_from_env(env, camera, height, width, ProposalConfig(bandwidth=bandwidth),
                                        encoder, source_name=f"clip:{encoder.name}" if encoder else None)
     finally:
         if own_env:
