@@ -1,0 +1,52 @@
+"""The two questions HybridGen asks a VLM, as functions returning checked results."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..constraints import ConstraintProgram, parse_program
+from ..errors import ConstraintError, VLMError
+from .backend import VLMBackend, VLMRequest, VLMResponse
+from .media import INTERPOLATION_FACTOR, Image, Video, interpolate_video, seconds_to_steps
+from .parse import parse_intervals, quote
+from .prompts import VIDEO_ANALYSIS_PROMPT, constraint_prompt
+
+
+@dataclass(frozen=True)
+class VideoAnalysis:
+    """Expert-dependent spans in seconds of the interpolated video and in demo steps."""
+
+    seconds: list[tuple[int, int]]
+    steps: list[tuple[int, int]]  # half-open [a, b) demo-step ranges
+    response: VLMResponse
+    video_duration_s: float
+
+
+def analyze_video(backend: VLMBackend, video: Video, num_steps: int, *, task: str | None = None,
+                  factor: int = INTERPOLATION_FACTOR) -> VideoAnalysis:
+    """Ask which spans need expert data; interpolate ``factor``x first, map seconds to steps."""
+    clip = interpolate_video(video, factor) if factor > 1 else video
+    resp = backend.ask(VLMRequest("video_analysis", VIDEO_ANALYSIS_PROMPT, (clip,), task))
+    seconds = parse_intervals(resp.text, clip.duration)
+    steps = [seconds_to_steps(s, e, clip, num_steps) for s, e in seconds]
+    return VideoAnalysis(seconds, steps, resp, clip.duration)
+
+
+@dataclass(frozen=True)
+class ProposedProgram:
+    program: ConstraintProgram
+    response: VLMResponse
+
+
+def propose_constraints(backend: VLMBackend, task: str, description: str, image: Image | None = None,
+                        video: Video | None = None) -> ProposedProgram:
+    """Ask for a constraint program (task text + keypoint image + demo video) and check it."""
+    media = tuple(m for m in (image, video) if m is not None)
+    resp = backend.ask(VLMRequest("constraints", constraint_prompt(description), media, task))
+    origin = f"{resp.backend}:{resp.model}"
+    try:
+        program = parse_program(resp.text, origin=origin)
+    except ConstraintError as exc:
+        raise VLMError(f"{resp.backend} model {resp.model!r} wrote a constraint program that was rejected: "
+                       f"{exc}\nanswer: {quote(resp.text, 1200)}") from exc
+    return ProposedProgram(program, resp)
