@@ -117,6 +117,7 @@ class OpenClipDense:
         if not hasattr(visual, "transformer") or getattr(visual, "attn_pool", None) is not None:
             raise ConfigError(f"{name!r}: only plain open_clip ViT towers (no attention pooling) are supported")
         self._m = _Loaded(model, tokenizer, torch)
+        self._text_cache: dict[str, np.ndarray] = {}
         self.name = name
         self.device = device
         native = visual.image_size if isinstance(visual.image_size, int) else visual.image_size[0]
@@ -127,12 +128,14 @@ class OpenClipDense:
         self._native_grid = native // self.patch
 
     def encode_text(self, text: str) -> np.ndarray:
-        """Normalised text embedding of the prompt."""
-        torch = self._m.torch
-        with torch.no_grad():
-            tokens = self._m.tokenizer([text]).to(self.device)
-            emb = self._m.model.encode_text(tokens)[0]
-        return (emb / emb.norm()).cpu().numpy().astype(np.float64)
+        """Normalised text embedding of the prompt, cached: one task text serves every scene."""
+        if text not in self._text_cache:
+            torch = self._m.torch
+            with torch.no_grad():
+                tokens = self._m.tokenizer([text]).to(self.device)
+                emb = self._m.model.encode_text(tokens)[0]
+            self._text_cache[text] = (emb / emb.norm()).cpu().numpy().astype(np.float64)
+        return self._text_cache[text].copy()
 
     def encode_image(self, rgb: np.ndarray) -> np.ndarray:
         """(g, g, D) ClearCLIP patch embeddings of the (resized) image."""
