@@ -26,24 +26,25 @@ def test_bundled_square_program_structure_and_costs() -> None:
     text = bundled_program_text("square_d2")  # variants share the family's answer
     assert text.startswith("# BUNDLED ANSWER")
     prog = parse_program(text, origin="bundled:square")
-    assert prog.num_stages == 3 and prog.grasp_keypoints == (0, -1, -1) and prog.release_keypoints == (-1, -1, 0)
+    assert prog.num_stages == 3 and prog.grasp_keypoints == (1, -1, -1) and prog.release_keypoints == (-1, -1, 1)
     assert [len(s.subgoals) for s in prog.stages] == [1, 1, 1]
     assert [len(s.paths) for s in prog.stages] == [0, 2, 2]
     assert prog.stages[0].is_grasp and not prog.stages[1].is_grasp
-    assert prog.max_keypoint_index == 4
+    assert prog.max_keypoint_index == 5
     keys = bundled_keypoints("square")
-    assert [k["index"] for k in keys] == [0, 1, 2, 3, 4]
+    assert [k["index"] for k in keys] == [0, 1, 2, 3, 4, 5] and keys[0]["object"] == "end_effector"
     # a scene where the constraints are satisfied exactly: nut centre 5 cm below peg top, on axis
     peg_top, peg_base = np.array([0.2, 0.1, 0.95]), np.array([0.2, 0.1, 0.75])
     centre = peg_top + [0, 0, -0.05]
-    kp = np.array([centre + [0.054, 0, 0], centre, peg_top, peg_base, centre + [-0.03325, 0, 0]])
+    handle = centre + [0.054, 0, 0]
+    kp = np.array([handle, handle, centre, peg_top, peg_base, centre + [-0.03325, 0, 0]])
     s3 = prog.stages[2]
-    assert s3.subgoals[0](kp[0], kp) == pytest.approx(0.0, abs=1e-12)
-    assert s3.paths[1](kp[0], kp) == pytest.approx(-0.01, abs=1e-12)
-    assert prog.stages[1].paths[1](kp[0], kp) == pytest.approx(-0.01, abs=1e-12)
-    assert prog.stages[0].subgoals[0](kp[0] + [0, 0, 0.03], kp) == pytest.approx(0.03)
+    assert s3.subgoals[0](handle, kp) == pytest.approx(0.0, abs=1e-12)
+    assert s3.paths[1](handle, kp) == pytest.approx(-0.01, abs=1e-12)
+    assert prog.stages[1].paths[1](handle, kp) == pytest.approx(-0.01, abs=1e-12)
+    assert prog.stages[0].subgoals[0](handle + [0, 0, 0.03], kp) == pytest.approx(0.03)
     # the grasp helper delegates to the caller's grasp-cost function
-    assert prog.stages[1].paths[0](kp[0], kp, grasp_cost=lambda i: 10.0 + i) == 10.0
+    assert prog.stages[1].paths[0](handle, kp, grasp_cost=lambda i: 10.0 + i) == 11.0
 
 
 def test_stages_sorted_and_docstrings_kept() -> None:
@@ -104,7 +105,7 @@ def test_check_command_accepts_and_rejects(tmp_path: Path) -> None:
     out = io.StringIO()
     assert check_file(good, out=out) == 0
     text = out.getvalue()
-    assert "ACCEPTED" in text and "stage 3 [release keypoint 0 at end]" in text
+    assert "ACCEPTED" in text and "stage 3 [release keypoint 1 at end]" in text
     assert text.count(" cost ") == 7
     bad = tmp_path / "bad.py"
     bad.write_text(make(1, [-1], [-1], [("stage1_subgoal_constraint1", 0)]).replace(
@@ -123,4 +124,4 @@ def test_check_command_accepts_and_rejects(tmp_path: Path) -> None:
     assert "cannot read" in out.getvalue()
     out = io.StringIO()
     assert check_file(good, num_keypoints=3, out=out) == 1
-    assert "keypoint 4" in out.getvalue()
+    assert "keypoint 5" in out.getvalue()

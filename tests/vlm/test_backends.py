@@ -228,7 +228,7 @@ def test_offline_backend_bundled_answer_and_refusals() -> None:
     backend = make_backend()
     assert backend.offline and backend.model == "bundled"
     prop = propose_constraints(backend, "square_d1", "pick up the square nut and place it onto the square peg")
-    assert prop.program.grasp_keypoints == (0, -1, -1) and prop.program.origin == "offline:bundled"
+    assert prop.program.grasp_keypoints == (1, -1, -1) and prop.program.origin == "offline:bundled"
     with pytest.raises(VLMError, match="no bundled constraint program"):
         propose_constraints(backend, "threading_d0", "x")
     with pytest.raises(VLMError, match="physics"):
