@@ -3,8 +3,10 @@
 Three interchangeable backends, all from the MuJoCo model at the current state:
 ``AnalyticSDF`` (closed-form SDF of each primitive, convex hull for meshes), ``VoxelSDF``
 (the analytic field sampled once per scene on a grid, read by trilinear interpolation) and
-``MujocoDistance`` (``mj_geomDistance`` between the real gripper geoms and every obstacle:
-exact, used to validate the final path's clearance).
+``MujocoDistance`` (``mj_geomDistance`` between the real gripper geoms and every obstacle).
+Measured in MuJoCo 3.9.0: ``mj_geomDistance`` is unreliable for box and mesh pairs (0.0 for
+separated boxes with native CCD; -0.19 m for a finger mesh 9 cm above the table with
+libccd), so it is kept only as a measured alternative, never as the judge of clearance.
 """
 
 from __future__ import annotations

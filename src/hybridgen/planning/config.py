@@ -38,11 +38,12 @@ class PlannerConfig:
     step_pos: float = 0.01  # m per control step at most
     step_rot: float = 0.05  # rad per control step at most
     # collision
-    sdf_backend: str = "voxel"  # J_c inside the optimiser: "voxel" | "analytic" | "mujoco"
+    sdf_backend: str = "analytic"  # J_c inside the optimiser: "analytic" (measured fastest) | "voxel" | "mujoco"
     voxel_size: float = 0.01  # m
     voxel_padding: float = 0.25  # m around start/goal (plus the proxy radius)
     collision_margin: float = 0.03  # m: clearance below this is penalised in J_c
     proxy_spacing: float = 0.02  # m between proxy points on gripper / held-object surfaces
+    validate_spacing: float = 0.005  # m between proxy points when the final path's clearance is judged
     endpoint_radius: float = 0.03  # m: contact within this of start/goal is not a failure
     min_clearance: float = 0.0  # m: interior clearance below this fails the plan
     # IK

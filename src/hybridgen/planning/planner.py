@@ -36,7 +36,7 @@ class PlanResult:
     gripper: np.ndarray  # (N,) gripper action per target
     joints: np.ndarray | None  # (N, 7) IK solutions along the targets (NaN where none)
     costs: dict[str, float]  # J_p, J_c, J_l, J_ik (unweighted) and total (weighted), at the optimiser's samples
-    min_clearance: float  # m, exact (mj_geomDistance) over every target incl. the endpoints
+    min_clearance: float  # m, analytic SDF on a 5 mm proxy over every target incl. the endpoints
     min_clearance_interior: float  # m, away from start / goal by config.endpoint_radius
     max_constraint_cost: float  # max path-constraint cost over the targets (<= tol: satisfied)
     ik_feasible: bool | None  # every target has an IK solution (None: no robot in the scene)
@@ -288,39 +288,60 @@ class PathPlanner:
         n_starts: int, straight: bool,
     ) -> PlanResult:
         """Densify to the control rate and validate: constraints, exact clearance, IK, goal error."""
-        cfg = self.config
         ev = prob.evaluate(x)
         kp, kr = prob.control_poses(x)
-        poses, _ = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot)
-        cvals = prob.constraint_values(poses[:, :3, 3], poses[:, :3, :3])
-        max_c = float(cvals.max()) if cvals.size else 0.0
-        exact = MujocoDistance(prob.scene.model, prob.scene.data, prob.scene.moving_geoms, prob.scene.obstacle_geoms, prob.scene.ee_pose)
-        all_poses = np.concatenate([prob.start[None], poses])
-        clear = exact.clearance(all_poses)
-        p = all_poses[:, :3, 3]
-        away = (np.linalg.norm(p - prob.start[:3, 3], axis=1) > cfg.endpoint_radius) & (
-            np.linalg.norm(p - prob.goal[:3, 3], axis=1) > cfg.endpoint_radius
-        )
-        clear_int = float(clear[away].min()) if away.any() else float("inf")
-        joints, ik_ok, ik_frac = None, None, 1.0
-        if prob.ik is not None:
-            tr = prob.ik.track(poses, prob.q_start, cfg.ik_joint_margin, cfg.ik_q7_samples, cfg.ik_q7_interval_deg)
-            joints, ik_ok, ik_frac = tr.q, bool(tr.feasible.all()), float(tr.feasible.mean())
-        goal_err = (
-            float(np.linalg.norm(poses[-1, :3, 3] - prob.goal[:3, 3])),
-            G.rotation_angle(poses[-1, :3, :3], prob.goal[:3, :3]),
-        )
-        if success is None:
-            reason = _failure_reason(cfg, max_c, clear_int, ik_ok, ik_frac, goal_err)
-            success = not reason
-        return PlanResult(
-            success=success, reason=reason or "ok", poses=poses, gripper=np.full(len(poses), float(gripper)),
-            joints=joints, costs={**ev["terms"], "total": ev["total"]}, min_clearance=float(clear.min()),
-            min_clearance_interior=clear_int, max_constraint_cost=max_c, ik_feasible=ik_ok,
-            ik_feasible_fraction=ik_frac, goal_error=goal_err, solve_time_s=time.perf_counter() - t0,
-            n_evals=prob.n_evals, n_starts=n_starts, solver=cfg.solver, straight_line=straight,
-            info={"n_control_poses": prob.n_ctrl, "n_opt_samples": len(prob.ts), "sdf_backend": cfg.sdf_backend},
-        )
+        return validate_path(prob, kp, kr, {**ev["terms"], "total": ev["total"]}, self.config, gripper, t0, success, reason, n_starts, straight)
+
+
+def validate_path(
+    prob: _Problem, kp: np.ndarray, kr: np.ndarray, costs: dict, cfg: PlannerConfig, gripper: float, t0: float,
+    success: bool | None = None, reason: str = "", n_starts: int = 0, straight: bool = False,
+) -> PlanResult:
+    """Targets at the control rate through knots (kp, kr), judged by exact clearance, constraints, IK and goal error.
+
+    Shared by the planner and the baseline so both are measured the same way.
+    """
+    poses, _ = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot)
+    cvals = prob.constraint_values(poses[:, :3, 3], poses[:, :3, :3])
+    max_c = float(cvals.max()) if cvals.size else 0.0
+    all_poses = np.concatenate([prob.start[None], poses])
+    clear = fine_clearance(prob.scene, all_poses, cfg.validate_spacing)
+    p = all_poses[:, :3, 3]
+    away = (np.linalg.norm(p - prob.start[:3, 3], axis=1) > cfg.endpoint_radius) & (
+        np.linalg.norm(p - prob.goal[:3, 3], axis=1) > cfg.endpoint_radius
+    )
+    clear_int = float(clear[away].min()) if away.any() else float("inf")
+    joints, ik_ok, ik_frac = None, None, 1.0
+    if prob.ik is not None:
+        tr = prob.ik.track(poses, prob.q_start, cfg.ik_joint_margin, cfg.ik_q7_samples, cfg.ik_q7_interval_deg)
+        joints, ik_ok, ik_frac = tr.q, bool(tr.feasible.all()), float(tr.feasible.mean())
+    goal_err = (
+        float(np.linalg.norm(poses[-1, :3, 3] - prob.goal[:3, 3])),
+        G.rotation_angle(poses[-1, :3, :3], prob.goal[:3, :3]),
+    )
+    if success is None:
+        reason = _failure_reason(cfg, max_c, clear_int, ik_ok, ik_frac, goal_err)
+        success = not reason
+    return PlanResult(
+        success=success, reason=reason or "ok", poses=poses, gripper=np.full(len(poses), float(gripper)),
+        joints=joints, costs=costs, min_clearance=float(clear.min()),
+        min_clearance_interior=clear_int, max_constraint_cost=max_c, ik_feasible=ik_ok,
+        ik_feasible_fraction=ik_frac, goal_error=goal_err, solve_time_s=time.perf_counter() - t0,
+        n_evals=prob.n_evals, n_starts=n_starts, solver=cfg.solver, straight_line=straight,
+        info={"n_control_poses": prob.n_ctrl, "n_opt_samples": len(prob.ts), "sdf_backend": cfg.sdf_backend},
+    )
+
+
+def fine_clearance(scene: PlanningScene, poses: np.ndarray, spacing: float) -> np.ndarray:
+    """Min signed distance per pose from a dense proxy (``spacing`` apart) to every obstacle, analytically.
+
+    Not ``mj_geomDistance``: in MuJoCo 3.9 it returned 0.0 (native CCD) or -0.19 m (libccd)
+    for a finger mesh 9 cm above the table box, so it cannot judge clearance here.
+    """
+    sdf = AnalyticSDF(scene.model, scene.data, scene.obstacle_geoms)
+    pts = scene.proxy_points(spacing)
+    world = np.matmul(pts, poses[:, :3, :3].transpose(0, 2, 1)) + poses[:, None, :3, 3]
+    return sdf(world).min(axis=1)
 
 
 def _check_pose(pose: np.ndarray, name: str) -> np.ndarray:
