@@ -81,9 +81,14 @@ def _set_free(model, data, joint: str, pose: np.ndarray) -> None:
 
 def square_segments(env, seed: int) -> list[Segment]:
     """Reset to a seeded scene and build its approach and transport segments."""
-    np.random.seed(seed)  # robosuite's placement sampler draws from numpy's global RNG
     env.reset()
     m, d = env.sim.model._model, env.sim.data._data
+    # robosuite's placement sampler has its own unseeded RNG: place the nut from ours (Square's D0 ranges)
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform([-0.115, 0.11], [-0.11, 0.225])
+    nut_z = float(d.xpos[env.obj_body_id["SquareNut"]][2])
+    _set_free(m, d, env.nuts[env.nut_id].joints[0], G.make_pose(np.array([*xy, nut_z]), G.rot_z(rng.uniform(0, 2 * np.pi))))
+    mujoco.mj_kinematics(m, d)
     nut_bid = env.obj_body_id["SquareNut"]
     nut = G.make_pose(d.xpos[nut_bid], G.quat_wxyz_to_mat(d.xquat[nut_bid]))
     hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, env.nuts[env.nut_id].important_sites["handle"])
@@ -101,7 +106,7 @@ def square_segments(env, seed: int) -> list[Segment]:
     lift = table_z + 0.03 - nut[2, 3] + 0.01
     grasp = G.make_pose(handle + [0, 0, max(lift, 0.0) + 0.0], rot)
     ik = PandaIK.from_mujoco(m, d)
-    q = ik.solve(grasp, joint_positions(m, d))
+    q = ik.solve(grasp, joint_positions(m, d), samples=36, interval_deg=360.0)
     if q is not None:
         _set_arm(m, d, q)
         _set_free(m, d, env.nuts[env.nut_id].joints[0], grasp @ ee_nut)

@@ -1,0 +1,81 @@
+"""frankik in robosuite's frames: FK and IK checked against MuJoCo's grip site within 1 mm."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from hybridgen import geometry as G
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture(scope="module")
+def env():
+    from hybridgen.planning.square_segments import make_square_env
+
+    e = make_square_env()
+    e.reset()
+    yield e
+    e.close()
+
+
+def _site_pose(m, d) -> np.ndarray:
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "gripper0_right_grip_site")
+    return G.make_pose(d.site_xpos[sid], d.site_xmat[sid].reshape(3, 3))
+
+
+def _set_q(m, d, q) -> None:
+    for i in range(7):
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"robot0_joint{i + 1}")
+        d.qpos[m.jnt_qposadr[jid]] = q[i]
+    mujoco.mj_kinematics(m, d)
+
+
+def test_fk_and_ik_match_mujoco(env):
+    from hybridgen.planning import PandaIK
+
+    m = env.sim.model._model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.sim.data._data.qpos
+    mujoco.mj_kinematics(m, d)
+    ik = PandaIK.from_mujoco(m, d)
+    rng = np.random.default_rng(0)
+    pos_err, rot_err, solved = [], [], 0
+    for _ in range(30):
+        q = rng.uniform(ik.q_min + 0.1, ik.q_max - 0.1)
+        _set_q(m, d, q)
+        site = _site_pose(m, d)
+        fk = ik.fk(q)
+        pos_err.append(np.linalg.norm(fk[:3, 3] - site[:3, 3]))
+        rot_err.append(G.rotation_angle(fk[:3, :3], site[:3, :3]))
+        q_ik = ik.solve(site, q + rng.normal(0, 0.05, 7))
+        if q_ik is not None:
+            _set_q(m, d, q_ik)
+            assert np.linalg.norm(_site_pose(m, d)[:3, 3] - site[:3, 3]) < 1e-3
+            solved += 1
+    assert max(pos_err) < 1e-3 and np.degrees(max(rot_err)) < 0.1
+    assert solved >= 27
+
+
+def test_default_site_offset_matches_the_measured_one(env):
+    from hybridgen.planning import PandaIK
+
+    measured = PandaIK.from_mujoco(env.sim.model._model, env.sim.data._data).site
+    default = PandaIK().site
+    assert np.abs(measured[:3, 3] - default[:3, 3]).max() < 1e-3
+    assert G.rotation_angle(measured[:3, :3], default[:3, :3]) < np.radians(0.1)
+
+
+def test_square_transport_segment(env):
+    from hybridgen.planning import PathPlanner
+    from hybridgen.planning.square_segments import square_segments
+
+    segs = {s.name: s for s in square_segments(env, 1)}
+    s = segs["transport"]
+    res = PathPlanner().plan(s.start, s.goal, s.scene, constraints=s.constraints, keypoints=s.keypoints,
+                             held_keypoints=s.held, gripper=s.gripper)
+    assert res.success, res.reason
+    assert res.max_constraint_cost <= 0.01 and res.min_clearance_interior >= 0.0
+    assert res.ik_feasible and np.all(res.gripper == 1.0)
