@@ -80,14 +80,18 @@ class Recorder:
         self.episode = Episode(model_xml=env.model_xml())
         self.success_any = False
 
-    def step(self, action: np.ndarray) -> bool:
-        """Log the pre-action step, execute ``action``; returns whether the task is now solved."""
+    def step(self, action: np.ndarray, target: np.ndarray | None = None) -> bool:
+        """Log the pre-action step, execute ``action``; returns whether the task is now solved.
+
+        ``target`` is the planned target pose (generation stores it noise-free, as MimicGen
+        does); by default the pose the action itself commands.
+        """
         env, ep = self.env, self.episode
         eef = env.eef_pose()
         ep.states.append(np.array(env.sim.get_state().flatten()))
         ep.actions.append(np.array(action, dtype=float))
         ep.eef_pose.append(eef)
-        ep.target_pose.append(env.action_to_target(action, eef))
+        ep.target_pose.append(env.action_to_target(action, eef) if target is None else np.asarray(target))
         ep.gripper_action.append(float(action[-1]))
         for name, pose in env.object_poses().items():
             ep.object_poses.setdefault(name, []).append(pose)

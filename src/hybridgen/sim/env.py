@@ -56,7 +56,11 @@ class Frame:
 
 @dataclass(frozen=True)
 class CameraParams:
-    """Pinhole intrinsics and camera-to-world pose (OpenCV axes: x right, y down, z forward)."""
+    """Pinhole intrinsics and camera-to-world pose (OpenCV axes: x right, y down, z forward).
+
+    Pixel coordinates put integer values at pixel centres, so the principal point is
+    ((W - 1) / 2, (H - 1) / 2).
+    """
 
     K: np.ndarray
     cam_to_world: np.ndarray
@@ -216,7 +220,21 @@ class SimEnv:
         if state.physics is not None:
             mujoco.mj_setState(self.mj_model, self.mj_data, np.asarray(state.physics), mujoco.mjtState.mjSTATE_INTEGRATION)
         self.env.sim.forward()
+        self._reset_controllers()
         self._obs = self.env._get_observations(force_update=True)
+
+    def _reset_controllers(self) -> None:
+        """Controller memory (the gripper's integrated command, OSC goals) as at an episode start.
+
+        robosuite keeps it in Python, outside MuJoCo's state; without this a replay depends on
+        whatever ran before it.
+        """
+        robot = self.env.robots[0]
+        for arm in robot.arms:
+            if robot.has_gripper[arm]:
+                robot.gripper[arm].current_action = np.zeros(robot.gripper[arm].dof)
+        robot.composite_controller.update_state()
+        robot.composite_controller.reset()
 
     # ----------------------------------------------------------------- step / signals
     def step(self, action: np.ndarray) -> dict:
@@ -340,7 +358,7 @@ class SimEnv:
         cid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_CAMERA, self._camera_name(camera))
         fovy = np.deg2rad(self.mj_model.cam_fovy[cid])
         f = 0.5 * height / np.tan(fovy / 2)
-        K = np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+        K = np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
         rot = np.array(self.mj_data.cam_xmat[cid]).reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
         return CameraParams(K=K, cam_to_world=G.make_pose(np.array(self.mj_data.cam_xpos[cid]), rot), height=height, width=width)
 

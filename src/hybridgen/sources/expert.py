@@ -37,6 +37,7 @@ class Phase:
     until: Callable[[SimEnv], bool] | None = None
     speed: float = 1.0  # multiplier of the demo's base speed
     servo: bool = False  # compensate the controller's sag (carrying a load far out)
+    noise_scale: float = 1.0  # operators are steadier during fine phases
 
 
 @dataclass(frozen=True)
@@ -83,12 +84,12 @@ def run_phases(
         if rng.random() < style.pause_prob:
             for _ in range(int(rng.integers(*style.pause_len))):
                 cmd = servo.command(env.eef_pose(), carrot) if phase.servo else carrot
-            success |= _act(env, cmd, phase.gripper, style, rng, record)
+            success |= _act(env, cmd, phase.gripper, style.noise * phase.noise_scale, rng, record)
         while steps < phase.max_steps:
             goal = phase.goal(env)
             carrot = _step_toward(carrot, goal, style.speed * phase.speed, style.rot_speed * phase.speed)
             cmd = servo.command(env.eef_pose(), carrot) if phase.servo else carrot
-            success |= _act(env, cmd, phase.gripper, style, rng, record)
+            success |= _act(env, cmd, phase.gripper, style.noise * phase.noise_scale, rng, record)
             steps += 1
             if phase.until is not None and phase.until(env):
                 break
@@ -126,8 +127,8 @@ class _Servo:
         return G.make_pose(pos, carrot[:3, :3])
 
 
-def _act(env: SimEnv, carrot: np.ndarray, gripper: float, style: Style, rng, record) -> bool:
+def _act(env: SimEnv, carrot: np.ndarray, gripper: float, noise: float, rng, record) -> bool:
     action = env.target_to_action(carrot, gripper)
-    action[:6] = np.clip(action[:6] + rng.normal(0.0, style.noise, 6), -1.0, 1.0)
+    action[:6] = np.clip(action[:6] + rng.normal(0.0, noise, 6), -1.0, 1.0)
     record(action)
     return env.is_success()

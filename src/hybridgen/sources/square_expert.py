@@ -21,22 +21,30 @@ def _handle_pos(env: SimEnv) -> np.ndarray:
     return np.array(env.mj_data.site_xpos[sid])
 
 
-def _grasp_rotation(nut: np.ndarray, current: np.ndarray) -> np.ndarray:
+def _grasp_rotation(nut: np.ndarray, current: np.ndarray, max_turn: float = np.deg2rad(150)) -> np.ndarray:
     """Gripper pointing down with its finger axis (site x) across the handle (nut y).
 
-    Of the two symmetric choices, take the one nearest the current yaw.
+    An operator keeps one habitual hand orientation relative to the handle (so the nut
+    sits the same way in every demo's hand) and only flips to the symmetric grasp when
+    the habitual one would need an awkward wrist turn of more than ``max_turn``.
     """
+    habitual = _down_rotation(nut[:3, 1])
+    if G.rotation_angle(habitual, current[:3, :3]) <= max_turn:
+        return habitual
     best = None
     for sign in (1.0, -1.0):
-        x = sign * nut[:3, 1].copy()
-        x[2] = 0.0
-        x /= np.linalg.norm(x)
-        y = np.cross(_DOWN, x)
-        rot = np.stack([x, y, _DOWN], axis=1)
+        rot = _down_rotation(sign * nut[:3, 1])
         ang = G.rotation_angle(rot, current[:3, :3])
         if best is None or ang < best[0]:
             best = (ang, rot)
     return best[1]
+
+
+def _down_rotation(finger_axis: np.ndarray) -> np.ndarray:
+    x = finger_axis.copy()
+    x[2] = 0.0
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(_DOWN, x), _DOWN], axis=1)
 
 
 def _peg_yaw_goal(nut: np.ndarray, peg: np.ndarray) -> float:
@@ -71,8 +79,8 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
         return G.make_pose(_handle_pos(e) + [0, 0, grasp_dz], state["grasp_rot"])
 
     yield Phase("approach", above_handle, -1.0, pos_tol=0.01, rot_tol=0.08)
-    yield Phase("descend", at_handle, -1.0, pos_tol=0.004, rot_tol=0.05, speed=0.6)
-    yield Phase("close", at_handle, 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 15)), max_steps=20)
+    yield Phase("descend", at_handle, -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
+    yield Phase("close", at_handle, 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 15)), max_steps=20, noise_scale=0.2)
 
     def eef_for_nut(e: SimEnv, nut_goal: np.ndarray) -> np.ndarray:
         # closed loop: the nut's pose in the hand is measured live, so slip is corrected

@@ -1,0 +1,54 @@
+"""Subtask boundaries of a source demo (MimicGen): term-signal changes plus random offsets."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..dataset.hdf5 import SourceDemo
+from ..errors import SegmentationError
+from ..tasks import TaskSpec
+
+
+def signal_boundaries(demo: SourceDemo, task: TaskSpec) -> list[int]:
+    """End index (exclusive) of each subtask, before offsets.
+
+    A subtask ends at the first step, after the previous boundary, where its term signal
+    switches on; the last subtask ends with the demo.
+    """
+    ends: list[int] = []
+    prev = 0
+    n = len(demo)
+    for sub in task.subtasks:
+        if sub.term_signal is None:
+            ends.append(n)
+            continue
+        if sub.term_signal not in demo.signals:
+            raise SegmentationError(f"{demo.name}: no term signal {sub.term_signal!r}; has {sorted(demo.signals)}")
+        sig = np.asarray(demo.signals[sub.term_signal]).astype(bool)
+        on = np.flatnonzero(sig[prev + 1 :] & ~sig[prev:-1]) + prev + 1
+        if len(on) == 0:
+            hits = np.flatnonzero(sig[prev:]) + prev
+            if len(hits) == 0:
+                raise SegmentationError(f"{demo.name}: term signal {sub.term_signal!r} never turns on after step {prev}")
+            on = hits
+        prev = int(on[0])
+        ends.append(prev)
+    return ends
+
+
+def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator | None = None) -> list[tuple[int, int]]:
+    """(start, end) per subtask; with ``rng`` every boundary gets its random offset."""
+    ends = signal_boundaries(demo, task)
+    n = len(demo)
+    out: list[tuple[int, int]] = []
+    start = 0
+    for sub, end in zip(task.subtasks, ends):
+        if sub.term_signal is not None and rng is not None:
+            lo, hi = sub.term_offset_range
+            end = end + int(rng.integers(lo, hi + 1))
+        end = int(np.clip(end, start + 1, n))
+        out.append((start, end))
+        start = end
+    if out and out[-1][1] != n:
+        out[-1] = (out[-1][0], n)
+    return out
