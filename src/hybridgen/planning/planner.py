@@ -81,6 +81,7 @@ class _Problem:
         self.interior[[0, -1]] = False
         self.proxy = scene.proxy_points(cfg.proxy_spacing)
         self.scene = scene
+        self.fine_sdf: AnalyticSDF | None = None
         self.sdf = self._make_sdf(scene)
         self.n_evals = 0
         self._cache: dict[bytes, dict] = {}
@@ -99,6 +100,7 @@ class _Problem:
         gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - scene.data.geom_xpos[obs], scene.data.geom_xpos[obs] - hi)), axis=1)
         keep = (gap <= scene.model.geom_rbound[obs]) | (scene.model.geom_type[obs] == 0)
         obs = obs[keep]
+        self.region_obstacles = obs
         if cfg.sdf_backend == "mujoco":
             return MujocoDistance(scene.model, scene.data, scene.moving_geoms, obs, scene.ee_pose)
         analytic = AnalyticSDF(scene.model, scene.data, obs)
@@ -305,7 +307,9 @@ def validate_path(
     cvals = prob.constraint_values(poses[:, :3, 3], poses[:, :3, :3])
     max_c = float(cvals.max()) if cvals.size else 0.0
     all_poses = np.concatenate([prob.start[None], poses])
-    clear = fine_clearance(prob.scene, all_poses, cfg.validate_spacing)
+    if prob.fine_sdf is None:
+        prob.fine_sdf = AnalyticSDF(prob.scene.model, prob.scene.data, prob.region_obstacles)
+    clear = fine_clearance(prob.scene, all_poses, cfg.validate_spacing, prob.fine_sdf)
     p = all_poses[:, :3, 3]
     away = (np.linalg.norm(p - prob.start[:3, 3], axis=1) > cfg.endpoint_radius) & (
         np.linalg.norm(p - prob.goal[:3, 3], axis=1) > cfg.endpoint_radius
@@ -332,13 +336,15 @@ def validate_path(
     )
 
 
-def fine_clearance(scene: PlanningScene, poses: np.ndarray, spacing: float) -> np.ndarray:
+def fine_clearance(
+    scene: PlanningScene, poses: np.ndarray, spacing: float, sdf: AnalyticSDF | None = None
+) -> np.ndarray:
     """Min signed distance per pose from a dense proxy (``spacing`` apart) to every obstacle, analytically.
 
     Not ``mj_geomDistance``: in MuJoCo 3.9 it returned 0.0 (native CCD) or -0.19 m (libccd)
     for a finger mesh 9 cm above the table box, so it cannot judge clearance here.
     """
-    sdf = AnalyticSDF(scene.model, scene.data, scene.obstacle_geoms)
+    sdf = sdf or AnalyticSDF(scene.model, scene.data, scene.obstacle_geoms)
     pts = scene.proxy_points(spacing)
     world = np.matmul(pts, poses[:, :3, :3].transpose(0, 2, 1)) + poses[:, None, :3, 3]
     return sdf(world).min(axis=1)

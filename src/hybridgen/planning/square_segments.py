@@ -107,6 +107,7 @@ def square_segments(env, seed: int) -> list[Segment]:
     grasp = G.make_pose(handle + [0, 0, max(lift, 0.0) + 0.0], rot)
     ik = PandaIK.from_mujoco(m, d)
     q = ik.solve(grasp, joint_positions(m, d), samples=36, interval_deg=360.0)
+    goal = None
     if q is not None:
         _set_arm(m, d, q)
         _set_free(m, d, env.nuts[env.nut_id].joints[0], grasp @ ee_nut)
@@ -116,9 +117,15 @@ def square_segments(env, seed: int) -> list[Segment]:
         held = PlanningScene.from_mujoco(m, d, ee_site=site, held_bodies=[m.body(nut_bid).name])
         nut_now = grasp @ ee_nut
         yaw = np.arctan2(nut_now[1, 0], nut_now[0, 0])
-        yaw_goal = np.round(yaw / (np.pi / 2)) * (np.pi / 2)  # peg is axis-aligned: any quarter turn fits
-        nut_goal = G.make_pose(peg + [0, 0, 0.1 + 0.04 + 0.01], G.rot_z(yaw_goal - yaw) @ nut_now[:3, :3])
-        goal = nut_goal @ G.pose_inv(ee_nut)
+        base = np.round(yaw / (np.pi / 2)) * (np.pi / 2)  # the peg is axis-aligned: any quarter turn fits
+        goal = None
+        for dyaw in sorted((base + k * np.pi / 2 - yaw for k in (-1, 0, 1, 2)), key=abs):
+            nut_goal = G.make_pose(peg + [0, 0, 0.1 + 0.04 + 0.01], G.rot_z(dyaw) @ nut_now[:3, :3])
+            cand = nut_goal @ G.pose_inv(ee_nut)
+            if ik.solve(cand, q, samples=36, interval_deg=360.0) is not None:
+                goal = cand
+                break
+    if q is not None and goal is not None:
         kp = (nut_now @ np.array([[0, 0, 0, 1], [0.03, 0, 0, 1], [0, 0.03, 0, 1.0]]).T).T[:, :3]
         segs.append(Segment("transport", held.ee_pose, goal, held, [stage2_path_constraint1], kp, [0, 1, 2], 1.0))
     return segs
