@@ -91,3 +91,19 @@ class Sleeps(list):
 @pytest.fixture
 def sleeps() -> Sleeps:
     return Sleeps()
+
+
+def _expose_segmentation_synth() -> None:
+    """Let VLM tests reuse the synthetic Square demo of tests/segmentation (no package import games)."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "segmentation" / "synth.py"
+    spec = importlib.util.spec_from_file_location("segmentation_synth", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("segmentation_synth", module)
+    spec.loader.exec_module(module)
+
+
+_expose_segmentation_synth()

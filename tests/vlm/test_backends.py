@@ -68,9 +68,9 @@ def test_gemini_request_shape_and_answer(server, sleeps) -> None:
     parts = body["contents"][0]["parts"]
     assert body["contents"][0]["role"] == "user" and parts[0] == {"text": "PROMPT TEXT"}
     assert parts[1]["inlineData"]["mime_type"] == "image/png"
-    assert base64.b64decode(parts[1]["inlineData"]["data"])[:8] == b"\x89PNG\r\n\x1a\n"
+    assert base64.urlsafe_b64decode(parts[1]["inlineData"]["data"])[:8] == b"\x89PNG\r\n\x1a\n"
     assert parts[2]["inlineData"]["mime_type"] == "video/mp4"
-    assert b"ftyp" in base64.b64decode(parts[2]["inlineData"]["data"])[:16]
+    assert b"ftyp" in base64.urlsafe_b64decode(parts[2]["inlineData"]["data"])[:16]
     assert body["generationConfig"]["temperature"] == 0.0
 
 

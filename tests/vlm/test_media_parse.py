@@ -39,8 +39,9 @@ def test_png_roundtrip() -> None:
 def test_interpolation_10x_values_and_steps() -> None:
     frames = np.stack([np.full((2, 2, 3), v, np.uint8) for v in (0, 100, 200)])
     out = interpolate_video(Video(frames, fps=20.0), 10)
-    assert len(out.frames) == 30 and out.fps == 20.0 and out.duration == pytest.approx(1.5)
-    assert [int(out.frames[k, 0, 0, 0]) for k in (0, 5, 10, 15, 19, 20, 29)] == [0, 50, 100, 150, 190, 200, 200]
+    assert out.num_frames == 30 and out.fps == 20.0 and out.duration == pytest.approx(1.5)
+    assert [int(out.frame(k)[0, 0, 0]) for k in (0, 5, 10, 15, 19, 20, 29)] == [0, 50, 100, 150, 190, 200, 200]
+    assert [int(f[0, 0, 0]) for f in out.iter_frames()][:3] == [0, 10, 20]
     assert out.step_of_frame[15] == pytest.approx(1.5) and out.step_of_frame[29] == pytest.approx(2.0)
 
 
@@ -83,6 +84,7 @@ def test_hash_depends_on_pixels_and_timing() -> None:
     g[1, 1, 1, 1] = 1
     assert Video(f, 20.0).sha256 == Video(f.copy(), 20.0).sha256
     assert Video(f, 20.0).sha256 != Video(g, 20.0).sha256 != Video(f, 10.0).sha256
+    assert Video(f, 20.0).sha256 != interpolate_video(Video(f, 20.0)).sha256
 
 
 def test_bad_frames_rejected() -> None:

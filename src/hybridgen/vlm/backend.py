@@ -105,7 +105,7 @@ class VLMBackend(ABC):
 
     def _record(self, request: VLMRequest, text: str, attempts: int, elapsed: float) -> dict:
         media = [{"kind": type(m).__name__.lower(), "sha256": m.sha256, "file": f"media/{m.sha256}.{m.extension}",
-                  **({"fps": m.fps, "frames": len(m.frames), "duration_s": m.duration} if isinstance(m, Video)
+                  **({"fps": m.fps, "frames": m.num_frames, "factor": m.factor, "duration_s": m.duration} if isinstance(m, Video)
                      else {"shape": list(m.rgb.shape)})} for m in request.media]
         return {"backend": self.name, "model": self.model, "purpose": request.purpose, "task": request.task,
                 "prompt": request.prompt, "media": media, "params": self.cache_params(), "response": text,

@@ -80,32 +80,63 @@ class Image:
 
 @dataclass(frozen=True)
 class Video:
-    """Frames played at ``fps``; ``step_of_frame[i]`` is the demo step (fractional) frame i shows."""
+    """Source frames played at ``fps``, optionally ``factor``x interpolated (computed lazily).
 
-    frames: np.ndarray
+    Frame ``k`` shows source position ``k / factor`` (a linear blend of its two neighbours;
+    the last source frame is held for its ``factor`` slots), so a long interpolated video
+    never sits in memory. ``source_steps[i]`` is the demo step source frame ``i`` shows.
+    """
+
+    frames: np.ndarray  # (N, H, W, 3) uint8 source frames
     fps: float
-    step_of_frame: np.ndarray = field(default=None)  # type: ignore[assignment]
+    factor: int = 1
+    source_steps: np.ndarray = field(default=None)  # type: ignore[assignment]
     mime: str = "video/mp4"
 
     def __post_init__(self) -> None:
         _check_frames(self.frames)
         if not self.fps > 0:
             raise VLMError(f"video fps={self.fps}: expected > 0")
-        if self.step_of_frame is None:
-            object.__setattr__(self, "step_of_frame", np.arange(len(self.frames), dtype=float))
+        if int(self.factor) != self.factor or self.factor < 1:
+            raise VLMError(f"interpolation factor {self.factor}: expected an integer >= 1")
+        if self.source_steps is None:
+            object.__setattr__(self, "source_steps", np.arange(len(self.frames), dtype=float))
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.frames) * int(self.factor)
 
     @property
     def duration(self) -> float:
         """Seconds of playback."""
-        return len(self.frames) / self.fps
+        return self.num_frames / self.fps
 
-    def timestamps(self) -> np.ndarray:
-        return np.arange(len(self.frames)) / self.fps
+    def frame(self, k: int) -> np.ndarray:
+        """Playback frame ``k`` (blended on the fly)."""
+        n, f = len(self.frames), int(self.factor)
+        lo, rem = divmod(int(k), f)
+        lo = min(lo, n - 1)
+        hi = min(lo + 1, n - 1)
+        if rem == 0 or hi == lo:
+            return self.frames[lo]
+        w = rem / f
+        blend = self.frames[lo].astype(np.float32) * (1 - w) + self.frames[hi].astype(np.float32) * w
+        return np.rint(blend).astype(np.uint8)
+
+    def iter_frames(self):  # noqa: ANN201 - Iterator[np.ndarray]
+        for k in range(self.num_frames):
+            yield self.frame(k)
+
+    @property
+    def step_of_frame(self) -> np.ndarray:
+        """Demo step (fractional) shown by each playback frame."""
+        pos = np.arange(self.num_frames) / self.factor
+        return np.interp(pos, np.arange(len(self.frames)), self.source_steps)
 
     @property
     def sha256(self) -> str:
         h = hashlib.sha256(b"video")
-        h.update(f"{self.frames.shape}|{self.fps!r}".encode())
+        h.update(f"{self.frames.shape}|{self.fps!r}|{int(self.factor)}".encode())
         h.update(np.ascontiguousarray(self.frames).tobytes())
         return h.hexdigest()
 
@@ -120,7 +151,7 @@ class Video:
             writer = imageio_ffmpeg.write_frames(path, (w, h), fps=self.fps, macro_block_size=1, quality=8,
                                                  ffmpeg_log_level="error")
             writer.send(None)
-            for f in self.frames:
+            for f in self.iter_frames():
                 writer.send(np.ascontiguousarray(f))
             writer.close()
             with open(path, "rb") as fh:
@@ -138,28 +169,16 @@ class Video:
 
     def sample(self, max_frames: int) -> list[tuple[float, np.ndarray]]:
         """Up to ``max_frames`` evenly spaced (timestamp seconds, frame) pairs, first and last included."""
-        n = len(self.frames)
+        n = self.num_frames
         idx = np.unique(np.linspace(0, n - 1, num=min(max_frames, n)).round().astype(int))
-        return [(float(i / self.fps), self.frames[i]) for i in idx]
+        return [(float(i / self.fps), self.frame(int(i))) for i in idx]
 
 
 def interpolate_video(video: Video, factor: int = INTERPOLATION_FACTOR) -> Video:
-    """Blend ``factor`` frames per source frame (linear in pixels), keeping the frame rate.
-
-    Frame ``k`` of the result shows source position ``k / factor``; the last source frame
-    is held for its ``factor`` slots so every source frame lasts the same time.
-    """
+    """The same video with ``factor``x as many frames at the same frame rate (``factor``x longer)."""
     if factor < 1:
         raise VLMError(f"interpolation factor {factor}: expected >= 1")
-    src = video.frames.astype(np.float32)
-    n = len(src)
-    pos = np.arange(n * factor) / factor
-    lo = np.minimum(np.floor(pos).astype(int), n - 1)
-    hi = np.minimum(lo + 1, n - 1)
-    w = (pos - lo)[:, None, None, None].astype(np.float32)
-    frames = np.rint(src[lo] * (1 - w) + src[hi] * w).astype(np.uint8)
-    steps = np.interp(pos, np.arange(n), video.step_of_frame)
-    return Video(frames, video.fps, steps, video.mime)
+    return Video(video.frames, video.fps, int(video.factor) * int(factor), video.source_steps, video.mime)
 
 
 def seconds_to_steps(start_s: float, end_s: float, video: Video, num_steps: int) -> tuple[int, int]:
@@ -168,12 +187,14 @@ def seconds_to_steps(start_s: float, end_s: float, video: Video, num_steps: int)
     Time ``t`` is frame position ``t * fps``; its demo step is interpolated from
     ``step_of_frame`` (a time at or past the end maps to ``num_steps``).
     """
-    n = len(video.frames)
-    frames = np.arange(n, dtype=float)
+    n = video.num_frames
 
     def step_at(t: float) -> float:
         p = t * video.fps
-        return float(num_steps) if p >= n else float(np.interp(p, frames, video.step_of_frame))
+        if p >= n:
+            return float(num_steps)
+        src = np.arange(len(video.frames), dtype=float)
+        return float(np.interp(p / video.factor, src, video.source_steps))
 
     a = int(np.floor(step_at(max(start_s, 0.0)) + 1e-9))
     b = int(np.ceil(step_at(max(end_s, 0.0)) - 1e-9))

@@ -1,0 +1,58 @@
+"""`hybridgen analyze` offline: labels and constraint program land in the source file."""
+
+from __future__ import annotations
+
+import io
+
+import h5py
+
+from hybridgen.constraints.store import load_stored_program
+from hybridgen.segmentation import read_pose_labels
+from hybridgen.segmentation.analyze import analyze_command, analyze_file, format_table, task_objects
+from hybridgen.tasks import get_task
+
+from .synth import CLOSE, DESCEND, OPEN, square_demo, write_source
+
+
+def test_task_objects_from_spec() -> None:
+    objs = task_objects(get_task("square_d1"))
+    assert objs.family == "square" and objs.pairs == [("square_nut", "square_peg")]
+    assert objs.graspable == ["square_nut"]
+
+
+def test_analyze_file_offline_writes_labels(tmp_path) -> None:
+    path = tmp_path / "src.hdf5"
+    write_source(path, {"demo_0": square_demo(), "demo_1": square_demo()})
+    res = analyze_file(path, get_task("square_d0"))
+    assert [a.name for a in res] == ["demo_0", "demo_1"] and res[0].method == "physics"
+    stored = read_pose_labels(path)
+    assert stored["demo_0"].tobytes() == res[0].labels.tobytes()
+    table = format_table(res)
+    assert table.splitlines()[1].split()[:4] == ["demo_0", "190", "34", "physics"]
+    assert f"D[{CLOSE - 2}:{CLOSE + 13})" in table and f"D[{DESCEND + 4}:{OPEN + 13})" in table
+
+
+def test_analyze_command_offline(tmp_path) -> None:
+    path = tmp_path / "src.hdf5"
+    write_source(path, {"demo_0": square_demo()})
+    out = io.StringIO()
+    prog_file = tmp_path / "square_constraints.py"
+    assert analyze_command(path, "square_d2", program_out=prog_file, out=out) == 0
+    text = out.getvalue()
+    assert "demo_0" in text and "offline:bundled with 3 stages" in text
+    prog = load_stored_program(path)
+    assert prog.num_stages == 3 and prog.origin == "offline:bundled"
+    assert prog_file.read_text().startswith("# BUNDLED ANSWER")
+    with h5py.File(path, "r") as f:
+        assert f["data/demo_0/datagen_info/pose_labels"].shape == (190,)
+
+
+def test_analyze_command_errors_are_reported(tmp_path) -> None:
+    path = tmp_path / "src.hdf5"
+    write_source(path, {"demo_0": square_demo()})
+    out = io.StringIO()
+    assert analyze_command(path, "square_d0", vlm="nonsense", out=out) == 1
+    assert out.getvalue().startswith("error: --vlm 'nonsense'")
+    out = io.StringIO()
+    assert analyze_command(path, "no_such_task", out=out) == 1 and "error:" in out.getvalue()
+    assert load_stored_program(path) is None
