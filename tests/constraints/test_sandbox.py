@@ -111,6 +111,11 @@ RUNTIME_ATTACKS = [
     ("size", "x = [[0] * 10**6] * 10**6\nreturn len(sum(x, []))"),
     ("size", "a = [0]\na[0] = a\nreturn np.array(a).sum()"),
     ("size", "a = np.zeros(10**6)\nreturn np.concatenate([a] * 1000).sum()"),
+    ("memory", "acc = []\nfor i in range(10**6):\n    acc = acc + [np.ones(10**6)]\nreturn 0"),
+    ("memory", "acc = []\nfor i in range(10**6):\n    acc = acc + [[0.0] * 10**6]\nreturn 0"),
+    ("memory", "x = np.ones(10**6)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x.tolist()]\nreturn 0"),
+    ("memory", "x = np.ones(10**6)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x.copy()]\nreturn 0"),
+    ("memory", "x = np.ones(10)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x[[0] * 10**5]]\nreturn 0"),
     ("runtime", "return keypoints[100]"),
     ("runtime", "return 1 / 0"),
     ("return-type", "return keypoints"),
@@ -146,11 +151,25 @@ def test_runtime_attacks_stopped_quickly(rule: str, body: str, canary: Path) -> 
     with pytest.raises(ConstraintCallError) as info:
         prog.constraints[0](np.zeros(3), np.zeros((4, 3)), time_limit=0.3)
     elapsed = time.perf_counter() - t0
-    assert info.value.rule == rule, str(info.value)
+    allowed = {rule, "timeout"} if rule == "memory" else {rule}  # on a slow machine the clock may win
+    assert info.value.rule in allowed, str(info.value)
     assert info.value.function == "stage1_subgoal_constraint1"
     assert elapsed < 2.0, f"{body!r} took {elapsed:.2f}s"
     assert not canary.exists()
     assert set(sys.modules) == before
+
+
+def test_memory_bombs_do_not_grow_the_process() -> None:
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    for rule, body in RUNTIME_ATTACKS:
+        if rule == "memory":
+            with pytest.raises(ConstraintCallError) as info:
+                parse_program(program(body)).constraints[0](np.zeros(3), np.zeros((4, 3)), time_limit=20.0)
+            assert info.value.rule == "memory", str(info.value)
+    grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
+    assert grown_mib < 600, f"peak memory grew by {grown_mib:.0f} MiB"
 
 
 def test_error_names_function_line_and_rule() -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import operator
+import threading
 from types import MappingProxyType
 from typing import Any, Callable
 
@@ -19,6 +20,7 @@ import numpy as np
 MAX_ELEMENTS = 1_000_000  # largest array / sequence a constraint may build
 MAX_INT_BITS = 4096  # largest Python int a constraint may build
 MAX_RANGE = 1_000_000
+MAX_CALL_BYTES = 256 * 2**20  # memory one call may allocate in arrays and sequences, all together
 
 
 class GuardError(Exception):
@@ -27,6 +29,43 @@ class GuardError(Exception):
     def __init__(self, rule: str, detail: str):
         self.rule = rule
         super().__init__(detail)
+
+
+class _Allocation(threading.local):
+    """Bytes allocated by the current sandboxed call on this thread (None limit: not in a call)."""
+
+    used: int = 0
+    limit: int | None = None
+
+
+ALLOCATION = _Allocation()
+
+
+def start_allocation(limit: int = MAX_CALL_BYTES) -> None:
+    ALLOCATION.used, ALLOCATION.limit = 0, limit
+
+
+def stop_allocation() -> None:
+    ALLOCATION.limit = None
+
+
+def charge_bytes(n: int) -> None:
+    """Count ``n`` bytes against the current call's budget (no-op outside a call)."""
+    limit = ALLOCATION.limit
+    if limit is not None:
+        ALLOCATION.used += n
+        if ALLOCATION.used > limit:
+            raise GuardError("memory", f"the call allocated over {limit // 2**20} MiB")
+
+
+def charge(value: Any) -> Any:
+    """Count a freshly built array / sequence against the call's memory budget; return it."""
+    t = type(value)
+    if t is np.ndarray:
+        charge_bytes(value.nbytes)
+    elif t is list or t is tuple or t is str or t is bytes:
+        charge_bytes(8 * len(value))
+    return value
 
 
 BINOPS: dict[str, Callable[[Any, Any], Any]] = {
@@ -110,9 +149,9 @@ def guarded_binop(op: str, a: Any, b: Any) -> Any:
     ta, tb = type(a), type(b)
     if ta is np.ndarray or ta in _FLOATS:  # fast paths: the common float / small-array cases
         if tb in _FLOATS or tb is int or (tb is np.ndarray and (ta in _FLOATS or a.size * b.size <= MAX_ELEMENTS)):
-            return BINOPS[op](a, b)
+            return charge(BINOPS[op](a, b))
     elif ta is int and (tb in _FLOATS or tb is np.ndarray):
-        return BINOPS[op](a, b)
+        return charge(BINOPS[op](a, b))
     if isinstance(a, int) and isinstance(b, int):
         _check_int_bits(op, a, b)
     elif isinstance(a, _SEQ) or isinstance(b, _SEQ):
@@ -124,14 +163,14 @@ def guarded_binop(op: str, a: Any, b: Any) -> Any:
             _check_result_bound(a, b, f"operator {op}")
     elif isinstance(a, (np.ndarray, np.generic)) or isinstance(b, (np.ndarray, np.generic)):
         _check_result_bound(a, b, f"operator {op}")
-    return BINOPS[op](a, b)
+    return charge(BINOPS[op](a, b))
 
 
 def guarded_compare(op: str, a: Any, b: Any) -> Any:
     """One comparison, with the same broadcast bound as arithmetic."""
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         _check_result_bound(a, b, f"comparison {op}")
-    return CMPOPS[op](a, b)
+    return charge(CMPOPS[op](a, b))
 
 
 def _index_parts(idx: Any) -> tuple:
@@ -151,7 +190,9 @@ def guarded_getitem(obj: Any, idx: Any) -> Any:
         bound = n * _size(obj) if isinstance(obj, np.ndarray) else n
         if bound > MAX_ELEMENTS:
             raise GuardError("size", f"fancy index could build {bound} elements (limit {MAX_ELEMENTS})")
-    return obj[idx]
+        return charge(obj[idx])
+    out = obj[idx]
+    return charge(out) if type(out) is list or type(out) is tuple else out  # list slices copy
 
 
 # ----------------------------------------------------------------------------- builtins
@@ -256,7 +297,7 @@ def _wrap_np(name: str, fn: Callable) -> Callable:
         out = fn(*args, **kwargs)
         if type(out) is np.ndarray and (out.size > MAX_ELEMENTS or out.dtype == object):
             raise GuardError("size", f"np.{name} returned an unsupported array")
-        return out
+        return charge(out)
 
     wrapper.__name__ = name
     return wrapper
@@ -284,7 +325,24 @@ VALUE_ATTRS = frozenset(
     {"T", "shape", "size", "ndim", "sum", "mean", "max", "min", "reshape", "flatten", "copy", "item", "tolist"}
 )
 
+def guarded_getattr(obj: Any, name: str) -> Any:
+    """An allow-listed attribute; methods come back wrapped so what they build is charged."""
+    value = getattr(obj, name)
+    if not callable(value):
+        return value
+
+    def method(*args: Any, **kwargs: Any) -> Any:
+        out = value(*args, **kwargs)
+        if type(out) is list:  # tolist(): pointers plus one boxed number per element
+            charge_bytes(32 * _size(out))
+            return out
+        return charge(out) if type(out) is np.ndarray else out
+
+    return method
+
+
 GUARD_NAMES = MappingProxyType({
+    "__hg_getattr": guarded_getattr,
     "__hg_binop": guarded_binop,
     "__hg_compare": guarded_compare,
     "__hg_getitem": guarded_getitem,

@@ -5,7 +5,8 @@ with ``ast`` and only a small whitelisted language survives: arithmetic, calls t
 allow-listed numpy functions and math builtins, locals, loops and comprehensions. Every
 operator, comparison and subscript is rewritten into a size guard (``guards.py``) and
 every loop iteration ticks a per-call step/time budget (works on any thread; C-level work
-is bounded by the size guards). Rejections name the function, line and rule broken.
+is bounded by the size guards) and every array or sequence built is charged to a per-call
+memory budget, so a loop cannot pile up gigabytes inside its time limit. Rejections name the function, line and rule broken.
 """
 
 from __future__ import annotations
@@ -229,6 +230,13 @@ class _Rewriter(ast.NodeTransformer):
         node.ifs.insert(0, self._call("__hg_tick", node.iter))
         return node
 
+    def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
+        if _np_path(node) is not None:
+            return node  # np.<allowed>: a wrapped function or constant already
+        self.generic_visit(node)
+        name = ast.copy_location(ast.Constant(node.attr), node)
+        return self._call("__hg_getattr", node, node.value, name)
+
     def visit_Subscript(self, node: ast.Subscript) -> ast.AST:
         self.generic_visit(node)
         if not isinstance(node.ctx, ast.Load):
@@ -304,12 +312,13 @@ class SandboxModule:
 
     def call(self, name: str, end_effector: np.ndarray, keypoints: np.ndarray, *,
              grasp_cost: Callable[[int], float] | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
-             max_events: int = DEFAULT_MAX_EVENTS) -> float:
+             max_events: int = DEFAULT_MAX_EVENTS, max_bytes: int = G.MAX_CALL_BYTES) -> float:
         """Run one function on copies of the inputs under the budget; return its scalar cost."""
         ee = np.array(end_effector, dtype=float).reshape(3)
         kp = np.array(keypoints, dtype=float).reshape(-1, 3)
         self._ctx.fn, self._ctx.num_keypoints = grasp_cost, len(kp)
         self._budget.start(time_limit, max_events)
+        G.start_allocation(max_bytes)
         try:
             out = self.functions[name](ee, kp)
         except G.GuardError as exc:
@@ -319,6 +328,7 @@ class SandboxModule:
             raise ConstraintCallError(name, self._line(exc), f"{type(exc).__name__}: {exc}") from None
         finally:
             self._ctx.fn = None
+            G.stop_allocation()
         return self._scalar(name, out)
 
     def _line(self, exc: BaseException) -> int | None:
