@@ -165,11 +165,12 @@ def test_memory_bombs_do_not_grow_the_process() -> None:
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     for rule, body in RUNTIME_ATTACKS:
         if rule == "memory":
+            c = parse_program(program(body)).constraints[0]
             with pytest.raises(ConstraintCallError) as info:
-                parse_program(program(body)).constraints[0](np.zeros(3), np.zeros((4, 3)), time_limit=20.0)
+                c.module.call(c.name, np.zeros(3), np.zeros((4, 3)), time_limit=20.0, max_bytes=32 * 2**20)
             assert info.value.rule == "memory", str(info.value)
     grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
-    assert grown_mib < 600, f"peak memory grew by {grown_mib:.0f} MiB"
+    assert grown_mib < 200, f"peak memory grew by {grown_mib:.0f} MiB"
 
 
 def test_error_names_function_line_and_rule() -> None:
