@@ -109,9 +109,9 @@ def rot_z(theta: float) -> np.ndarray:
 
 
 def rotation_angle(r1: np.ndarray, r2: np.ndarray) -> float:
-    """Geodesic angle in [0, pi] between two rotations."""
-    c = (np.trace(np.asarray(r1).T @ np.asarray(r2)) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    """Geodesic angle in [0, pi] between two rotations (via the quaternion: exact near 0)."""
+    q = mat_to_quat_wxyz(np.asarray(r1).T @ np.asarray(r2))
+    return float(2.0 * np.arctan2(np.linalg.norm(q[1:]), abs(q[0])))
 
 
 def pose_distance(a: np.ndarray, b: np.ndarray, rot_weight: float = 1.0) -> float:

@@ -30,10 +30,11 @@ LOW_DIM_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "obj
 
 def _import_robosuite():
     """Import robosuite quietly (its macro/robot-model warnings are noise for users)."""
-    for name in ("robosuite_logs", "robosuite"):
-        logging.getLogger(name).setLevel(logging.ERROR)
-    import robosuite
-
+    logging.disable(logging.WARNING)
+    try:
+        import robosuite
+    finally:
+        logging.disable(logging.NOTSET)
     for name in ("robosuite_logs", "robosuite"):
         logging.getLogger(name).setLevel(logging.ERROR)
     return robosuite
@@ -93,6 +94,7 @@ class SimEnv:
         self.env = robosuite.make(task.env_name, **kwargs)
         self._obs: dict = self.env.reset()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._xml: str | None = None
         self._fixture_defaults = {
             name: (self.env.sim.model.body_pos[self._body(name)].copy(), self.env.sim.model.body_quat[self._body(name)].copy())
             for name in task.fixtures
@@ -154,6 +156,7 @@ class SimEnv:
         else:
             raise SimError(f"task {self.task.name}: no valid placement after 100 draws (min_separation too large?)")
         self._place_fixtures(fixtures)
+        self._xml = None
         self._obs = self.env.reset()
         self._place_movable(placements)
         self.env.sim.forward()
@@ -175,7 +178,9 @@ class SimEnv:
         for name, (x, y, rot) in fixtures.items():
             bid = self._body(name)
             pos, quat = self._fixture_defaults[name]
-            model.body_pos[bid] = np.array([*(self._table_xy() + [x, y]), pos[2]])
+            # 0.1 mm grid: the pose then survives the model XML's 6-digit text exactly
+            xy = np.round(self._table_xy() + [x, y], 4)
+            model.body_pos[bid] = np.array([*xy, pos[2]])
             model.body_quat[bid] = _quat_z(rot)
 
     def _place_movable(self, placements: dict) -> None:
@@ -204,26 +209,45 @@ class SimEnv:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         physics = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, physics, spec)
-        return SimState(flat=np.array(self.env.sim.get_state().flatten()), model_xml=self.model_xml(), physics=physics)
+        return SimState(
+            flat=np.array(self.env.sim.get_state().flatten()),
+            model_xml=self.model_xml(),
+            physics=physics,
+            controller=self._controller_memory(),
+        )
+
+    def _controller_memory(self) -> np.ndarray:
+        robot = self.env.robots[0]
+        arm = robot.part_controllers["right"]
+        return np.concatenate([np.asarray(arm.initial_joint, dtype=float), np.asarray(robot.gripper["right"].current_action, dtype=float)])
 
     def model_xml(self) -> str:
-        """Current model as MJCF (fixture poses included: saved from the live model)."""
-        return self.env.sim.model.get_xml()
+        """Current model as MJCF (fixture poses included: saved from the live model).
+
+        Cached until the next reset or model reload: saving goes through a temp file.
+        """
+        if self._xml is None:
+            self._xml = self.env.sim.model.get_xml()
+        return self._xml
 
     def set_state(self, state: SimState, xml: bool = True) -> None:
         """Restore a snapshot; reloads the model only when its XML differs from the live one."""
         if xml and state.model_xml and state.model_xml != self.model_xml():
-            self.env.reset_from_xml_string(_fix_asset_paths(state.model_xml))
+            try:
+                self.env.reset_from_xml_string(_fix_asset_paths(state.model_xml))
+            except Exception as exc:  # noqa: BLE001 - MuJoCo's XML errors come in many types
+                raise SimError(f"cannot load the stored model XML into {self.task.env_name}: {exc}") from exc
+            self._xml = state.model_xml
             self._renderers.clear()
         self.env.sim.reset()
         self.env.sim.set_state_from_flattened(np.asarray(state.flat))
         if state.physics is not None:
             mujoco.mj_setState(self.mj_model, self.mj_data, np.asarray(state.physics), mujoco.mjtState.mjSTATE_INTEGRATION)
         self.env.sim.forward()
-        self._reset_controllers()
+        self._reset_controllers(state.controller)
         self._obs = self.env._get_observations(force_update=True)
 
-    def _reset_controllers(self) -> None:
+    def _reset_controllers(self, memory: np.ndarray | None = None) -> None:
         """Controller memory (the gripper's integrated command, OSC goals) as at an episode start.
 
         robosuite keeps it in Python, outside MuJoCo's state; without this a replay depends on
@@ -233,8 +257,16 @@ class SimEnv:
         for arm in robot.arms:
             if robot.has_gripper[arm]:
                 robot.gripper[arm].current_action = np.zeros(robot.gripper[arm].dof)
+        # fresh controllers, as robosuite builds them at reset: goals, cached kinematics and
+        # the nullspace reference (joints at episode start) all from the restored state
+        robot._load_controller()
         robot.composite_controller.update_state()
         robot.composite_controller.reset()
+        if memory is not None:
+            arm = robot.part_controllers["right"]
+            n = len(arm.initial_joint)
+            arm.update_initial_joints(memory[:n])
+            robot.gripper["right"].current_action = np.array(memory[n:])
 
     # ----------------------------------------------------------------- step / signals
     def step(self, action: np.ndarray) -> dict:

@@ -14,8 +14,10 @@ class SimState:
     ``flat`` is robosuite's flattened (time, qpos, qvel), the robomimic ``states`` row;
     ``physics`` is MuJoCo's mjSTATE_INTEGRATION vector (adds warm-start, ctrl, act...),
     needed for bit-exact replay; ``model_xml`` carries fixture poses that vary per scene.
+    Without ``controller`` a restore is treated as an episode start (as robomimic files are).
     """
 
     flat: np.ndarray
     model_xml: str
     physics: np.ndarray | None = None
+    controller: np.ndarray | None = None  # robosuite's Python-side memory: OSC nullspace joints + gripper command

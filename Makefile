@@ -1,0 +1,37 @@
+# Two commands set everything up: `make demo` and `make test`.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: demo test install install-test bench clean
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+# core install: simulator + data stack (no torch)
+$(VENV)/.core: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e .
+	touch $@
+
+# test install: every extra, so all stages are tested (torch pinned to the local CPU-capable pair)
+$(VENV)/.all: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e '.[test,vlm,clip,planning]'
+	touch $(VENV)/.core $@
+
+install: $(VENV)/.core
+install-test: $(VENV)/.all
+
+demo: $(VENV)/.core
+	$(BIN)/hybridgen demo --out out/demo
+
+test: $(VENV)/.all
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.all
+	$(BIN)/python bench/generation.py --attempts 100
+
+clean:
+	rm -rf out .pytest_cache

@@ -1,0 +1,288 @@
+"""``hybridgen`` command line: one thin function per subcommand.
+
+Generation options come from :class:`hybridgen.config.GenerationConfig`, so the CLI and
+the Python API cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from .config import SELECTION_STRATEGIES, GenerationConfig
+from .errors import HybridGenError
+
+
+def _cmd_tasks(args: argparse.Namespace) -> int:
+    from .tasks import all_tasks
+
+    for spec in all_tasks():
+        print(spec.summary())
+    return 0
+
+
+def _write_video(path: str, env, demos) -> None:
+    """MP4 of demos replayed from their stored states (agentview, control rate)."""
+    import imageio
+    import numpy as np
+
+    from .segmentation.replay import render_demo_video
+
+    frames = []
+    for states, xml in demos:
+        frames.append(render_demo_video(env, states, model_xml=xml, height=256, width=256).frames)
+    imageio.mimwrite(path, np.concatenate(frames), fps=20, macro_block_size=1)
+
+
+def _cmd_collect(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .dataset.hdf5 import DatasetWriter
+    from .sim import make_env
+    from .sources.collect import collect
+
+    if os.path.exists(args.out):
+        raise HybridGenError(f"{args.out} already exists; choose another --out")
+    env = make_env(args.task)
+    writer = DatasetWriter(args.out, env.env_args())
+    t0 = time.perf_counter()
+    demos, stats = collect(env, args.n, seed=args.seed, max_attempts=args.max_attempts, on_demo=writer.add)
+    writer.close()
+    d = stats.as_dict()
+    print(
+        f"collected {d['successes']} successful demos of {args.task} in {d['attempts']} attempts "
+        f"({d['failed']} failed, {d['sim_errors']} simulator errors) in {time.perf_counter() - t0:.1f} s -> {args.out}"
+    )
+    if args.video:
+        path = str(Path(args.out).with_suffix(".mp4"))
+        _write_video(path, env, [(np.asarray(ep.states), ep.model_xml) for ep in demos[: args.video_demos]])
+        print(f"video: {path}")
+    return 0
+
+
+def _cmd_prepare(args: argparse.Namespace) -> int:
+    from .sim import make_env
+    from .sources.prepare import prepare
+
+    n = prepare(args.input, args.out, make_env(args.task))
+    print(f"prepared {n} demos with their per-step record -> {args.out}")
+    return 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .dataset.validate import validate
+
+    print(validate(args.file, require_datagen=not args.no_datagen).text())
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    import h5py
+    import numpy as np
+
+    from .dataset.hdf5 import _attr_str, read_env_args
+    from .sim import SimState, make_env
+
+    env_args = read_env_args(args.file)
+    task = args.task or env_args.get("hybridgen_task")
+    if not task:
+        raise HybridGenError(f"{args.file}: env_args has no 'hybridgen_task'; pass --task")
+    name = f"demo_{args.demo}"
+    with h5py.File(args.file, "r") as f:
+        if name not in f["data"]:
+            raise HybridGenError(f"{args.file}: no data/{name}")
+        g = f["data"][name]
+        states, actions, xml = g["states"][()], g["actions"][()], _attr_str(g.attrs["model_file"])
+    env = make_env(task)
+    env.set_state(SimState(flat=states[0], model_xml=xml))
+    success, frames = False, []
+    for a in actions:
+        if args.video:
+            frames.append(env.render("agentview", 256, 256).rgb)
+        env.step(np.asarray(a))
+        success |= env.is_success()
+    print(f"{args.file} {name}: replayed {len(actions)} actions: {'SUCCESS' if success else 'FAILURE'}")
+    if args.video:
+        import imageio
+
+        imageio.mimwrite(args.video, np.stack(frames), fps=20, macro_block_size=1)
+        print(f"video: {args.video}")
+    return 0 if success else 1
+
+
+def _gen_config(args: argparse.Namespace) -> GenerationConfig:
+    fields = {f.name for f in dataclasses.fields(GenerationConfig)}
+    kwargs = {k: v for k, v in vars(args).items() if k in fields and v is not None}
+    return GenerationConfig(**kwargs)
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from .dataset.hdf5 import load_sources
+    from .generation.generate import generate, stats_path
+    from .sim import make_env
+
+    cfg = _gen_config(args)
+    sources = load_sources(args.source)
+    env = make_env(cfg.task)
+    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet)
+    d = stats.as_dict()
+    print(
+        f"{cfg.task}: {d['successes']} successes in {d['attempts']} attempts "
+        f"({100 * d['success_rate']:.1f}%), {d['seconds_per_attempt']:.2f} s/attempt -> {args.out} "
+        f"(stats: {stats_path(args.out)})"
+    )
+    return 0
+
+
+def _cmd_keypoints(args: argparse.Namespace) -> int:
+    from .keypoints.command import run_keypoints
+
+    rec = run_keypoints(args.task, args.seed, args.clip, args.out, args.json, bandwidth=args.bandwidth)
+    print(f"{len(rec['keypoints'])} keypoints ({rec['source']}) -> {args.out}" + (f", {args.json}" if args.json else ""))
+    return 0
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from .segmentation.analyze import analyze_command
+
+    return analyze_command(
+        args.source, args.task, vlm=args.vlm, model=args.model, cache_dir=args.vlm_cache, base_url=args.base_url,
+        contacts=args.contacts, program_out=args.program_out,
+    )
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """The main job on the embedded default: 10 sources on square_d0, generate on square_d1."""
+    import numpy as np
+
+    from .dataset.hdf5 import DatasetWriter, load_sources
+    from .dataset.validate import validate
+    from .generation.generate import generate, stats_path
+    from .sim import make_env
+    from .sources.collect import collect
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    src = out / "source.hdf5"
+    if not src.exists():
+        env0 = make_env("square_d0")
+        writer = DatasetWriter(src, env0.env_args())
+        _, cstats = collect(env0, 10, seed=args.seed, on_demo=writer.add)
+        writer.close()
+        print(f"[1/3] collected 10 source demos on square_d0 ({cstats.attempts} attempts) -> {src}")
+    sources = load_sources(src)
+    gen = out / f"generated_{args.task}.hdf5"
+    env = make_env(args.task)
+    cfg = GenerationConfig(task=args.task, num=args.num, max_attempts=args.max_attempts, seed=args.seed)
+    stats = generate(env, sources, cfg, gen, resume=True, progress=True)
+    print(f"[2/3] generated {stats.successes} demos in {stats.attempts} attempts ({100 * stats.rate:.1f}%) -> {gen}")
+    print(validate(gen).text())
+    video = out / f"generated_{args.task}.mp4"
+    import h5py
+
+    with h5py.File(gen, "r") as f:
+        names = sorted(f["data"].keys(), key=lambda s: int(s.split("_")[1]))[:3]
+        demos = [(f["data"][n]["states"][()], f["data"][n].attrs["model_file"]) for n in names]
+    if demos:
+        _write_video(str(video), env, [(np.asarray(s), str(x)) for s, x in demos])
+    print(f"[3/3] dataset: {gen}\n      stats:   {stats_path(gen)}\n      video:   {video if demos else '(no successes)'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hybridgen", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    sub.add_parser("tasks", help="list task variants with objects, ranges and subtasks").set_defaults(fn=_cmd_tasks)
+
+    c = sub.add_parser("collect", help="collect successful source demos with the scripted expert")
+    c.add_argument("--task", required=True)
+    c.add_argument("-n", type=int, default=10)
+    c.add_argument("--out", required=True)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--max-attempts", type=int, default=None)
+    c.add_argument("--video", action="store_true", help="also write <out>.mp4 of the first demos")
+    c.add_argument("--video-demos", type=int, default=3)
+    c.set_defaults(fn=_cmd_collect)
+
+    pr = sub.add_parser("prepare", help="add the per-step record to a robomimic dataset by replaying its states")
+    pr.add_argument("input")
+    pr.add_argument("--task", required=True)
+    pr.add_argument("--out", required=True)
+    pr.set_defaults(fn=_cmd_prepare)
+
+    i = sub.add_parser("inspect", help="validate a dataset against the contract and summarise it")
+    i.add_argument("file")
+    i.add_argument("--no-datagen", action="store_true", help="do not require datagen_info (plain robomimic files)")
+    i.set_defaults(fn=_cmd_inspect)
+
+    r = sub.add_parser("replay", help="replay a demo's actions from its initial state and report success")
+    r.add_argument("file")
+    r.add_argument("--demo", type=int, default=0)
+    r.add_argument("--task", default=None, help="task variant (default: from the file's env_args)")
+    r.add_argument("--video", default=None)
+    r.set_defaults(fn=_cmd_replay)
+
+    g = sub.add_parser("generate", help="MimicGen generation from source demos")
+    g.add_argument("--source", required=True)
+    g.add_argument("--task", required=True)
+    g.add_argument("--num", type=int, default=1000)
+    g.add_argument("--out", required=True)
+    g.add_argument("--selection", choices=SELECTION_STRATEGIES, default=None)
+    g.add_argument("--seed", type=int, default=None)
+    g.add_argument("--max-attempts", dest="max_attempts", type=int, default=None)
+    g.add_argument("--action-noise", dest="action_noise", type=float, default=None)
+    g.add_argument("--interpolation-steps", dest="interpolation_steps", type=int, default=None)
+    g.add_argument("--resume", action="store_true")
+    g.add_argument("--quiet", action="store_true")
+    g.set_defaults(fn=_cmd_generate)
+
+    k = sub.add_parser("keypoints", help="propose task keypoints (simulator masks, or CLIP with --clip)")
+    k.add_argument("--task", required=True)
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--clip", default=None, help="MODEL[:WEIGHTS] (pretrained tag or local checkpoint)")
+    k.add_argument("--bandwidth", type=float, default=0.06)
+    k.add_argument("--out", default="kp.png")
+    k.add_argument("--json", default="kp.json")
+    k.set_defaults(fn=_cmd_keypoints)
+
+    a = sub.add_parser("analyze", help="label D/R poses of source demos and store a constraint program")
+    a.add_argument("source")
+    a.add_argument("--task", required=True)
+    a.add_argument("--vlm", default="offline", choices=("offline", "gemini", "openai"))
+    a.add_argument("--model", default=None)
+    a.add_argument("--base-url", default=None)
+    a.add_argument("--vlm-cache", default=None)
+    a.add_argument("--contacts", action="store_true", help="refine labels with MuJoCo contacts (replays states)")
+    a.add_argument("--program-out", default=None)
+    a.set_defaults(fn=_cmd_analyze)
+
+    d = sub.add_parser("demo", help="the main job on the embedded default (what `make demo` runs)")
+    d.add_argument("--out", default="out/demo")
+    d.add_argument("--task", default="square_d1")
+    d.add_argument("--num", type=int, default=24)
+    d.add_argument("--max-attempts", type=int, default=80)
+    d.add_argument("--seed", type=int, default=0)
+    d.set_defaults(fn=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except HybridGenError as exc:
+        print(f"hybridgen {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; what was written is kept (rerun with --resume where offered)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
