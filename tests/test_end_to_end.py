@@ -75,3 +75,34 @@ def test_bad_input_errors_name_the_problem(tmp_path, capsys):
     assert "missing attribute 'env_args'" in capsys.readouterr().err
     assert main(["collect", "--task", "square_d9", "-n", "1", "--out", str(tmp_path / "x.hdf5")]) == 2
     assert "unknown task 'square_d9'" in capsys.readouterr().err
+
+
+def test_prepare_rebuilds_the_per_step_record(source_file, tmp_path):
+    bare = tmp_path / "bare.hdf5"
+    with h5py.File(source_file) as src, h5py.File(bare, "w") as dst:
+        src.copy(src["data"], dst, name="data")
+        for name in dst["data"]:
+            del dst["data"][name]["datagen_info"]
+    out = tmp_path / "prepared.hdf5"
+    assert main(["prepare", str(bare), "--task", "square_d0", "--out", str(out)]) == 0
+    before, after = load_sources(source_file), load_sources(out)
+    assert [len(d) for d in before] == [len(d) for d in after]
+    for a, b in zip(before, after):
+        assert np.abs(a.eef_pose - b.eef_pose).max() < 1e-9
+        assert np.abs(a.target_pose - b.target_pose).max() < 1e-9
+        assert np.abs(a.object_poses["square_nut"] - b.object_poses["square_nut"]).max() < 1e-9
+        np.testing.assert_array_equal(a.signals["grasp"], b.signals["grasp"])
+
+
+def test_prepare_converts_robosuite_14_controller_config():
+    from hybridgen.sources.prepare import convert_env_args
+
+    old = {"env_name": "NutAssemblySquare", "type": 1, "env_kwargs": {"controller_configs": {
+        "type": "OSC_POSE", "input_max": 1, "input_min": -1, "output_max": [0.05] * 3 + [0.5] * 3,
+        "output_min": [-0.05] * 3 + [-0.5] * 3, "kp": 150, "damping_ratio": 1, "impedance_mode": "fixed",
+        "kp_limits": [0, 300], "damping_ratio_limits": [0, 10], "position_limits": None, "orientation_limits": None,
+        "uncouple_pos_ori": True, "control_delta": True, "interpolation": None, "ramp_ratio": 0.2}}}
+    new = convert_env_args(old)["env_kwargs"]["controller_configs"]
+    assert new["type"] == "BASIC"
+    assert new["body_parts"]["right"]["type"] == "OSC_POSE"
+    assert new["body_parts"]["right"]["output_max"][0] == 0.05

@@ -156,6 +156,12 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_constraints(args: argparse.Namespace) -> int:
+    from .constraints.check import check_file
+
+    return check_file(args.file, num_keypoints=args.num_keypoints, time_limit=args.time_limit)
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job on the embedded default: 10 sources on square_d0, generate on square_d1."""
     import numpy as np
@@ -261,6 +267,13 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--contacts", action="store_true", help="refine labels with MuJoCo contacts (replays states)")
     a.add_argument("--program-out", default=None)
     a.set_defaults(fn=_cmd_analyze)
+
+    cc = sub.add_parser("constraints", help="check a constraint program (the sandbox's rules) and print its stages")
+    cc.add_argument("action", choices=("check",))
+    cc.add_argument("file")
+    cc.add_argument("--num-keypoints", type=int, default=None)
+    cc.add_argument("--time-limit", type=float, default=1.0)
+    cc.set_defaults(fn=_cmd_constraints)
 
     d = sub.add_parser("demo", help="the main job on the embedded default (what `make demo` runs)")
     d.add_argument("--out", default="out/demo")

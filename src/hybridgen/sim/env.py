@@ -276,6 +276,9 @@ class SimEnv:
             raise SimError(f"action has shape {action.shape}; expected (7,)")
         try:
             self._obs, _, _, _ = self.env.step(action)
+            # robosuite's lite physics leaves poses and contacts one substep behind qpos;
+            # recompute them so every record and check matches the stored state exactly
+            mujoco.mj_forward(self.mj_model, self.mj_data)
         except Exception as exc:  # MuJoCo instabilities surface as assorted errors
             raise SimError(f"simulator step failed: {exc}") from exc
         return self._obs
