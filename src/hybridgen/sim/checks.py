@@ -45,3 +45,75 @@ def grasp_square_nut(env) -> bool:
 def gripper_object_distance(env, body_id: int) -> float:
     site = env.robots[0].eef_site_id["right"]
     return float(np.linalg.norm(env.sim.data.site_xpos[site] - env.sim.data.body_xpos[body_id]))
+
+
+# ---------------------------------------------------------------------------------------------
+# Procedural tasks (HybridTable): the env exposes grasping(), site_pos(), joint_qpos().
+
+def _register_grasp(obj: str) -> None:
+    @check(f"grasp_{obj}")
+    def _grasp(env, obj=obj) -> bool:
+        return bool(env.grasping(obj))
+
+    _grasp.__doc__ = f"Both finger pads touch the {obj}."
+
+
+for _obj in ("needle", "coffee_pod"):
+    _register_grasp(_obj)
+
+
+def _body_pose(env, name: str) -> tuple[np.ndarray, np.ndarray]:
+    bid = env.obj_body_id[name]
+    return np.array(env.sim.data.body_xpos[bid]), np.array(env.sim.data.body_xmat[bid]).reshape(3, 3)
+
+
+def rod_ring_crossing(env) -> tuple[float, float, float]:
+    """Needle rod vs. ring: (tip depth past the ring plane, base depth, radial offset at crossing).
+
+    Depths are signed along the ring axis with the tip's side positive; the radial offset
+    is where the rod's line crosses the ring plane (inf when it is parallel to it).
+    """
+    tip, base = env.site_pos("needle", "tip"), env.site_pos("needle", "rod_base")
+    centre = env.site_pos("tripod", "ring")
+    axis = _body_pose(env, "tripod")[1][:, 0]
+    s_tip, s_base = float((tip - centre) @ axis), float((base - centre) @ axis)
+    if s_tip < 0:
+        s_tip, s_base = -s_tip, -s_base
+    if abs(s_tip - s_base) < 1e-9:
+        return s_tip, s_base, float("inf")
+    p = base + (tip - base) * (s_base / (s_base - s_tip)) if (s_base - s_tip) != 0 else tip
+    off = p - centre
+    radial = float(np.linalg.norm(off - (off @ axis) * axis))
+    return s_tip, s_base, radial
+
+
+@check("needle_through_ring")
+def needle_through_ring(env) -> bool:
+    """The rod crosses the ring's plane inside the ring with its tip at least 1 cm through."""
+    from .objects.dims import NEEDLE, TRIPOD
+
+    s_tip, s_base, radial = rod_ring_crossing(env)
+    return bool(s_tip >= 0.01 and s_base <= 0.0 and radial < TRIPOD.ring_inner - 0.5 * NEEDLE.rod_radius)
+
+
+def pod_in_holder(env) -> bool:
+    """Pod upright, centred in the holder (within the clearance) and resting on its floor."""
+    from .objects.dims import COFFEE, POD
+
+    pod, pod_rot = _body_pose(env, "coffee_pod")
+    _, rot = _body_pose(env, "coffee_machine")
+    rel = rot.T @ (pod - env.site_pos("coffee_machine", "holder"))
+    radial = float(np.hypot(rel[0], rel[1]))
+    upright = float(pod_rot[:, 2] @ rot[:, 2]) > np.cos(np.deg2rad(15))
+    bottom = rel[2] - POD.half_height
+    return bool(upright and radial < COFFEE.holder_inner - POD.radius + 0.002 and -0.003 < bottom < 0.006)
+
+
+def lid_angle(env) -> float:
+    return env.joint_qpos("coffee_machine", "lid_hinge")
+
+
+@check("coffee_pod_inserted_lid_closed")
+def coffee_pod_inserted_lid_closed(env) -> bool:
+    """Pod seated in the holder and the lid closed to below 15 degrees."""
+    return bool(pod_in_holder(env) and lid_angle(env) < np.deg2rad(15))

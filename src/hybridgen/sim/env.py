@@ -37,6 +37,8 @@ def _import_robosuite():
         logging.disable(logging.NOTSET)
     for name in ("robosuite_logs", "robosuite"):
         logging.getLogger(name).setLevel(logging.ERROR)
+    from . import table_env  # noqa: F401  registers HybridTable with robosuite
+
     return robosuite
 
 
