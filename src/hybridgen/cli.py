@@ -172,6 +172,20 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .generation.pipeline import RunConfig, run_pipeline
+
+    fields = {f.name for f in dataclasses.fields(RunConfig)}
+    cfg = RunConfig(**{k: v for k, v in vars(args).items() if k in fields and v is not None})
+    summary = run_pipeline(cfg)
+    for stage in ("stage1", "stage2", "mimicgen"):
+        if stage in summary:
+            s = summary[stage]
+            print(f"{stage}: {s['successes']} successes in {s['attempts']} attempts ({100 * s['success_rate']:.1f}%) -> {s['file']}")
+    print(f"run summary: {Path(cfg.out) / 'run.json'}")
+    return 0
+
+
 def _cmd_constraints(args: argparse.Namespace) -> int:
     from .constraints.check import check_file
 
@@ -283,6 +297,24 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--contacts", action="store_true", help="refine labels with MuJoCo contacts (replays states)")
     a.add_argument("--program-out", default=None)
     a.set_defaults(fn=_cmd_analyze)
+
+    rn = sub.add_parser("run", help="the HybridGen pipeline: sources, analysis, keypoints, stage 1, stage 2")
+    rn.add_argument("--task", default="square_d0")
+    rn.add_argument("--out", required=True, help="run directory (rerun to resume)")
+    rn.add_argument("--source", default=None, help="existing source file (default: collect --sources demos)")
+    rn.add_argument("--source-task", dest="source_task", default=None)
+    rn.add_argument("--sources", type=int, default=None)
+    rn.add_argument("--stage1", type=int, default=None, help="stage-1 demos (default 50)")
+    rn.add_argument("--num", type=int, default=None, help="final demos (default 1000)")
+    rn.add_argument("--vlm", choices=("offline", "gemini", "openai"), default=None)
+    rn.add_argument("--vlm-model", dest="vlm_model", default=None)
+    rn.add_argument("--vlm-cache", dest="vlm_cache", default=None)
+    rn.add_argument("--method", choices=("hybridgen", "mimicgen"), default=None)
+    rn.add_argument("--no-vlm", dest="no_vlm", action="store_true", default=None,
+                    help="ablation: R segments by linear interpolation instead of the planner")
+    rn.add_argument("--selection", choices=SELECTION_STRATEGIES, default=None)
+    rn.add_argument("--seed", type=int, default=None)
+    rn.set_defaults(fn=_cmd_run)
 
     cc = sub.add_parser("constraints", help="check a constraint program (the sandbox's rules) and print its stages")
     cc.add_argument("action", choices=("check",))

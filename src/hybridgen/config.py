@@ -6,12 +6,20 @@ from dataclasses import dataclass
 
 from .errors import ConfigError
 
-SELECTION_STRATEGIES = ("random", "nearest_object", "nearest_robot")
+SELECTION_STRATEGIES = ("random", "nearest_object", "nearest_robot", "grt")
+TRANSFORMS = ("object_centric", "grasp_relative")
+REPLAN_MODES = ("none", "planner", "linear")
 
 
 @dataclass(frozen=True)
 class GenerationConfig:
-    """MimicGen-style generation (paper defaults)."""
+    """One generation run. Defaults are MimicGen's; HybridGen changes three fields.
+
+    ``transform``: how a source segment moves to the new scene (``grasp_relative`` is
+    HybridGen's Eq. 4, used for subtasks that hold an object); ``selection``: ``grt`` picks
+    sources by relative grasp pose; ``replan``: what happens to R-labelled poses (stage 1:
+    ``planner``; ablation b: ``linear``; stage 2 and MimicGen: ``none``, poses kept).
+    """
 
     task: str = "square_d0"
     num: int = 1000
@@ -21,13 +29,18 @@ class GenerationConfig:
     action_noise: float = 0.05
     interpolation_steps: int = 5
     fixed_steps: int = 0
-    term_offset_range: tuple[int, int] | None = None  # None: the task's own
     seed: int = 0
     max_sim_retries: int = 5
+    transform: str = "object_centric"
+    replan: str = "none"
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTION_STRATEGIES:
             raise ConfigError(f"selection={self.selection!r}: expected one of {SELECTION_STRATEGIES}")
+        if self.transform not in TRANSFORMS:
+            raise ConfigError(f"transform={self.transform!r}: expected one of {TRANSFORMS}")
+        if self.replan not in REPLAN_MODES:
+            raise ConfigError(f"replan={self.replan!r}: expected one of {REPLAN_MODES}")
         if self.num <= 0:
             raise ConfigError(f"num={self.num}: expected a positive number of successes")
         if self.top_k <= 0:

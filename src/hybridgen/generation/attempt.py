@@ -1,8 +1,9 @@
-"""One MimicGen generation attempt: a pure function of (config, sources, attempt seed).
+"""One generation attempt: a pure function of (config, sources, attempt seed).
 
-For each subtask: pick a source segment, move its target poses with the reference object
-(object-centric transform), stitch it to the previous segment by interpolation, and track
-it with delta actions recomputed from the live end-effector pose plus arm noise.
+For each subtask: pick a source segment, carry its target poses into the scene (object-centric,
+or grasp-relative while an object is held), stitch it to where the robot is, replan its R runs
+if asked (HybridGen stage 1), and track it with delta actions recomputed from the live
+end-effector pose plus arm noise. With the defaults this is exactly MimicGen.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from ..config import GenerationConfig
 from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
 from ..sim.env import SimEnv
+from .replan import ReplanContext, plan_run
 from .segments import subtask_segments
 from .selection import select_source
+from .transforms import grasp_relative, object_centric, relative_grasp
 
 
 @dataclass
@@ -32,12 +35,14 @@ class AttemptResult:
 
 
 @dataclass(frozen=True)
-class Plan:
-    """Target poses and gripper actions for one subtask, ready to track."""
+class Segment:
+    """A chosen source segment carried into the scene: targets, gripper, D/R label per pose."""
 
     targets: np.ndarray  # (n, 4, 4)
     gripper: np.ndarray  # (n,)
+    labels: np.ndarray  # (n,) S1
     source: int
+    held: str | None
 
 
 def attempt_seed(base_seed: int, index: int) -> int:
@@ -45,64 +50,110 @@ def attempt_seed(base_seed: int, index: int) -> int:
     return int(np.random.SeedSequence([base_seed, index]).generate_state(1)[0])
 
 
-def plan_subtask(
-    env: SimEnv,
-    sources: list[SourceDemo],
-    segments: list[list[tuple[int, int]]],
-    k: int,
-    cfg: GenerationConfig,
+def _labels(src: SourceDemo) -> np.ndarray:
+    lab = src.extra.get("pose_labels")
+    return np.asarray(lab, dtype="S1") if lab is not None else np.full(len(src), b"D", dtype="S1")
+
+
+def choose_segment(
+    env: SimEnv, sources: list[SourceDemo], segments: list[list[tuple[int, int]]], k: int, cfg: GenerationConfig,
     rng: np.random.Generator,
-    last_target: np.ndarray,
-    last_gripper: float,
-) -> Plan:
-    """Select a source for subtask ``k`` and transform + stitch its segment to the scene now."""
+) -> Segment:
+    """Select a source for subtask ``k`` and transform its segment to the scene now."""
     sub = env.task.subtasks[k]
+    held = env.task.grasped.get(sub.object_ref)
     ref_now = env.object_pose(sub.object_ref)
     starts = [segments[i][k][0] for i in range(len(sources))]
     if cfg.selection == "nearest_robot":
         cands = [sources[i].eef_pose[s] for i, s in enumerate(starts)]
         current = env.eef_pose()
+    elif cfg.selection == "grt" and held:
+        cands = [relative_grasp(sources[i].object_poses[sub.object_ref][s], sources[i].object_poses[held][s]) for i, s in enumerate(starts)]
+        current = relative_grasp(ref_now, env.object_pose(held))
     else:
         cands = [sources[i].object_poses[sub.object_ref][s] for i, s in enumerate(starts)]
         current = ref_now
     i = select_source(cfg.selection, rng, cands, current, cfg.top_k)
     s, e = segments[i][k]
     src = sources[i]
-    targets = G.transform_relative(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
-    grip = src.gripper_action[s:e, 0].astype(float)
-    interp = G.interpolate_poses(last_target, targets[0], cfg.interpolation_steps)
-    hold = np.repeat(targets[:1], cfg.fixed_steps, axis=0)
-    stitch_grip = np.full(len(interp) + len(hold), last_gripper)
-    return Plan(np.concatenate([interp, hold, targets]), np.concatenate([stitch_grip, grip]), i)
+    if cfg.transform == "grasp_relative" and held:
+        targets = grasp_relative(
+            src.target_pose[s:e], src.eef_pose[s], src.object_poses[held][s], src.object_poses[sub.object_ref][s],
+            ref_now, env.eef_pose(), env.object_pose(held),
+        )
+    else:
+        targets = object_centric(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
+    return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held)
 
 
-def track(env: SimEnv, rec: Recorder, plan: Plan, noise: float, rng: np.random.Generator) -> None:
-    """Follow the plan with delta actions from the live pose; noise on the 6 arm dims only."""
-    for target, grip in zip(plan.targets, plan.gripper):
-        action = env.target_to_action(target, grip)
-        if noise > 0:
-            action[:6] = np.clip(action[:6] + noise * rng.standard_normal(6), -1.0, 1.0)
-        rec.step(action, target=target)
+def runs(labels: np.ndarray) -> list[tuple[bytes, int, int]]:
+    """Maximal runs of equal labels as (label, start, end)."""
+    if len(labels) == 0:
+        return []
+    cuts = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    bounds = np.concatenate([[0], cuts, [len(labels)]])
+    return [(bytes(labels[a]), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def run_attempt(env: SimEnv, sources: list[SourceDemo], cfg: GenerationConfig, seed: int, cameras=()) -> AttemptResult:
+class _Tracker:
+    """Executes targets with MimicGen's action rule and logs labels beside the recorder."""
+
+    def __init__(self, env: SimEnv, rec: Recorder, noise: float, rng: np.random.Generator):
+        self.env, self.rec, self.noise, self.rng = env, rec, noise, rng
+        self.labels: list[bytes] = []
+
+    def __call__(self, targets: np.ndarray, gripper, label: bytes) -> None:
+        grip = np.broadcast_to(np.asarray(gripper, dtype=float), (len(targets),))
+        for target, g in zip(targets, grip):
+            action = self.env.target_to_action(target, g)
+            if self.noise > 0:
+                action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
+            self.rec.step(action, target=target)
+            self.labels.append(label)
+
+
+def execute_segment(
+    env: SimEnv, seg: Segment, cfg: GenerationConfig, track: _Tracker, last_target: np.ndarray, last_grip: float,
+    ctx: ReplanContext | None, seed: int,
+) -> np.ndarray:
+    """Stitch, (re)plan and track one segment online; returns the last target pose."""
+    pieces = runs(seg.labels) if cfg.replan != "none" else [(b"D", 0, len(seg.targets))]
+    for j, (lab, a, b) in enumerate(pieces):
+        if lab == b"R":
+            goal = seg.targets[b] if b < len(seg.targets) else seg.targets[b - 1]
+            ctx_run = ctx if cfg.replan == "planner" else ReplanContext(None, [], None)
+            poses = plan_run(env, ctx_run, last_target, goal, b - a, seg.held, seg.targets[a:b], float(seg.gripper[a]), seed)
+            track(poses, seg.gripper[a], b"R")
+        else:
+            if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended
+                interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
+                hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
+                track(np.concatenate([interp, hold]), last_grip, b"R")
+            track(seg.targets[a:b], seg.gripper[a:b], b"D")
+        last_target = track.rec.episode.target_pose[-1]
+    return last_target
+
+
+def run_attempt(
+    env: SimEnv, sources: list[SourceDemo], cfg: GenerationConfig, seed: int, cameras=(), ctx: ReplanContext | None = None,
+) -> AttemptResult:
     """Reset to scene ``seed`` and generate one demo; success is the OR over all steps."""
     rng = np.random.default_rng(seed)
     env.reset(seed)
     segments = [subtask_segments(src, env.task, rng) for src in sources]
     rec = Recorder(env, cameras=cameras)
-    last_target, last_grip = env.eef_pose(), None
+    track = _Tracker(env, rec, cfg.action_noise, rng)
+    last_target, last_grip = env.eef_pose(), -1.0
     inds: list[int] = []
     failed: int | None = None
     sub_steps: list[int] = []
     for k, sub in enumerate(env.task.subtasks):
-        grip0 = last_grip if last_grip is not None else -1.0
-        plan = plan_subtask(env, sources, segments, k, cfg, rng, last_target, grip0)
-        inds.append(plan.source)
+        seg = choose_segment(env, sources, segments, k, cfg, rng)
+        inds.append(seg.source)
         before = len(rec.episode)
-        track(env, rec, plan, cfg.action_noise, rng)
+        last_target = execute_segment(env, seg, cfg, track, last_target, last_grip, ctx, seed + k)
+        last_grip = float(seg.gripper[-1])
         sub_steps.append(len(rec.episode) - before)
-        last_target, last_grip = plan.targets[-1], float(plan.gripper[-1])
         if failed is None and sub.term_signal is not None:
             sig = rec.episode.signals.get(sub.term_signal, [])[before:]
             if not any(sig) and not env.term_signals().get(sub.term_signal, 0):
@@ -110,13 +161,15 @@ def run_attempt(env: SimEnv, sources: list[SourceDemo], cfg: GenerationConfig, s
     ep = rec.episode
     ep.src_demo_inds = inds
     ep.attrs["seed"] = seed
-    ok = rec.success_any
+    ep.extra["pose_labels"] = np.asarray(track.labels, dtype="S1")
+    return AttemptResult(rec.success_any, ep, inds, failed, len(ep), _reason(env, rec.success_any, failed), sub_steps)
+
+
+def _reason(env: SimEnv, ok: bool, failed: int | None) -> str:
     if ok:
-        reason = ""
-    elif failed is not None:
+        return ""
+    if failed is not None:
         s = env.task.subtasks[failed]
-        reason = f"subtask {failed} ({s.object_ref}:{s.term_signal}) signal never fired"
-    else:
-        last = env.task.subtasks[-1]
-        reason = f"subtask {len(env.task.subtasks) - 1} ({last.object_ref}) ended without task success"
-    return AttemptResult(ok, ep, inds, failed, len(ep), reason, sub_steps)
+        return f"subtask {failed} ({s.object_ref}:{s.term_signal}) signal never fired"
+    last = env.task.subtasks[-1]
+    return f"subtask {len(env.task.subtasks) - 1} ({last.object_ref}) ended without task success"

@@ -72,6 +72,7 @@ def generate(
     resume: bool = False,
     cameras=(),
     progress: bool = True,
+    ctx=None,
 ) -> GenStats:
     """Run attempts until ``cfg.num`` successes or ``cfg.max_attempts`` attempts.
 
@@ -94,7 +95,7 @@ def generate(
             for retry in range(cfg.max_sim_retries + 1):
                 seed = attempt_seed(cfg.seed, stats.next_attempt) + retry
                 try:
-                    result = run_attempt(env, sources, cfg, seed, cameras)
+                    result = run_attempt(env, sources, cfg, seed, cameras, ctx)
                     break
                 except SimError:
                     stats.sim_errors += 1

@@ -1,0 +1,103 @@
+"""Stage-1 replanning of the replannable (R) runs of a source segment.
+
+The planner gets the path constraints of the program stage the robot is in, the task
+keypoints in the live scene (those on the held object ride with the end-effector), and a
+snapshot of the scene for collisions. A failed plan falls back to the transformed source
+poses of that run, and is counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import geometry as G
+from ..constraints.program import ConstraintProgram, Stage
+from ..sim.env import SimEnv
+
+
+@dataclass(frozen=True)
+class KeypointSpec:
+    """A task keypoint bound to an object (``end_effector`` for keypoint 0), body-frame offset."""
+
+    object: str
+    local: tuple[float, float, float]
+
+
+@dataclass
+class ReplanContext:
+    """What stage 1 needs beyond the sources: the constraint program, keypoints and planner."""
+
+    program: ConstraintProgram | None
+    keypoints: list[KeypointSpec]
+    planner: object | None = None  # hybridgen.planning.PathPlanner; None -> linear interpolation
+    calls: int = 0
+    failures: int = 0
+    seconds: float = 0.0
+    reasons: dict[str, int] = field(default_factory=dict)
+
+    @staticmethod
+    def from_bundled(family: str, program: ConstraintProgram | None, planner=None) -> "ReplanContext":
+        from ..constraints.bundled import bundled_keypoints
+
+        kps = [KeypointSpec(k["object"], tuple(k["local"])) for k in sorted(bundled_keypoints(family), key=lambda k: k["index"])]
+        return ReplanContext(program, kps, planner)
+
+    def world_keypoints(self, env: SimEnv) -> np.ndarray:
+        eef = env.eef_pose()
+        out = []
+        for kp in self.keypoints:
+            frame = eef if kp.object == "end_effector" else env.object_pose(kp.object)
+            out.append(frame[:3, :3] @ np.asarray(kp.local) + frame[:3, 3])
+        return np.asarray(out)
+
+    def held_indices(self, held: str | None) -> list[int]:
+        return [i for i, kp in enumerate(self.keypoints) if kp.object == "end_effector" or (held and kp.object == held)]
+
+    def stage_for(self, holding: bool) -> Stage | None:
+        """Before a grasp: the program's grasp stage; while holding: the stage after it."""
+        if self.program is None:
+            return None
+        stages = list(self.program.stages)
+        grasp = next((i for i, s in enumerate(stages) if s.is_grasp), None)
+        if grasp is None:
+            return stages[0] if stages else None
+        idx = grasp + 1 if holding else grasp
+        return stages[idx] if idx < len(stages) else None
+
+
+def linear_path(start: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
+    """``n`` poses from just after ``start`` up to ``goal`` (ablation b: no planner)."""
+    n = max(1, n)
+    return np.concatenate([G.interpolate_poses(start, goal, n - 1), goal[None]])
+
+
+def plan_run(
+    env: SimEnv, ctx: ReplanContext, start: np.ndarray, goal: np.ndarray, n_source: int, held: str | None,
+    fallback: np.ndarray, gripper: float, seed: int,
+) -> np.ndarray:
+    """Targets for one R run from ``start`` to ``goal`` (goal excluded: the D run begins there)."""
+    if ctx.planner is None:
+        return linear_path(start, goal, n_source)[:-1] if n_source > 1 else goal[None]
+    import time
+
+    from ..planning.scene import PlanningScene
+
+    held_body = env.task.objects.get(held) if held else None
+    scene = PlanningScene.from_mujoco(env.mj_model, env.mj_data, held_bodies=[held_body] if held_body else [])
+    stage = ctx.stage_for(held is not None)
+    held_idx = ctx.held_indices(held)
+    grasp_cost = (lambda i: 0.0 if i in held_idx else 1.0)  # noqa: E731
+    cons = [(lambda c: (lambda ee, kp: c(ee, kp, grasp_cost=grasp_cost)))(c) for c in (stage.paths if stage else ())]
+    t0 = time.perf_counter()
+    res = ctx.planner.plan(start, goal, scene, constraints=cons, keypoints=ctx.world_keypoints(env),
+                           held_keypoints=held_idx, gripper=gripper, seed=seed)
+    ctx.seconds += time.perf_counter() - t0
+    ctx.calls += 1
+    if not res.success:
+        ctx.failures += 1
+        ctx.reasons[res.reason] = ctx.reasons.get(res.reason, 0) + 1
+        return fallback
+    poses = np.asarray(res.poses)
+    return poses[:-1] if len(poses) > 1 else poses

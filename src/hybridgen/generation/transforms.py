@@ -1,0 +1,47 @@
+"""Pose transforms that carry a source segment into a new scene.
+
+``object_centric``: MimicGen's; poses keep their pose relative to the reference object.
+``grasp_relative``: HybridGen's (paper Eq. 4): the *grasped* object keeps its pose relative to
+the target object, and the end-effector keeps the grasp it has *now*::
+
+    T_W^E = T_W^O (T_W'^O')^-1 T_W'^G' T_G^E
+
+so a source segment is usable whatever grasp it was recorded with ("free subtask selection").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import geometry as G
+
+
+def object_centric(poses: np.ndarray, src_ref: np.ndarray, cur_ref: np.ndarray) -> np.ndarray:
+    """T_new = T_W^O (T_W'^O')^-1 T_src for every pose."""
+    return G.transform_relative(poses, src_ref, cur_ref)
+
+
+def relative_grasp(target_obj: np.ndarray, grasped_obj: np.ndarray) -> np.ndarray:
+    """T_O^G = (T_W^O)^-1 T_W^G: where the held object is, seen from the target object."""
+    return G.pose_inv(target_obj) @ grasped_obj
+
+
+def grasp_relative(
+    src_targets: np.ndarray,
+    src_eef_at_start: np.ndarray,
+    src_grasped_at_start: np.ndarray,
+    src_ref: np.ndarray,
+    cur_ref: np.ndarray,
+    cur_eef: np.ndarray,
+    cur_grasped: np.ndarray,
+) -> np.ndarray:
+    """Eq. 4 applied to commanded (target) poses.
+
+    A source target pose implies a grasped-object pose through the source's own grasp
+    T_E'^G' (measured at the segment start, rigid while held): T_W'^G'(t) = T_tgt(t) T_E'^G'.
+    That object pose is moved with the target object, then the current grasp T_G^E is applied.
+    """
+    src_grasp = G.pose_inv(src_eef_at_start) @ src_grasped_at_start  # T_E'^G'
+    cur_grasp = G.pose_inv(cur_grasped) @ cur_eef  # T_G^E
+    src_obj_traj = np.asarray(src_targets) @ src_grasp  # T_W'^G'(t)
+    return cur_ref @ G.pose_inv(src_ref) @ src_obj_traj @ cur_grasp
