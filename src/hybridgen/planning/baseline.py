@@ -56,22 +56,22 @@ class RekepStyleSolver:
     def plan(
         self, start: np.ndarray, goal: np.ndarray, scene: PlanningScene, constraints: Sequence[PathConstraint] = (),
         keypoints: np.ndarray | None = None, held_keypoints: Sequence[int] = (), gripper: float = -1.0, seed: int = 0,
+        q_start: np.ndarray | None = None,
     ) -> PlanResult:
         t0 = time.perf_counter()
         cfg = self.config
         ik = PandaIK(scene.base_pose, scene.site_offset) if scene.base_pose is not None else None
-        prob = _Problem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, None, scene.q)
+        q_ref = scene.q if q_start is None else np.asarray(q_start, dtype=float)
+        prob = _Problem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_ref)
         n = self.n_ctrl or prob.n_ctrl
         ends = np.stack([start[:3, 3], goal[:3, 3]])
         lo, hi = ends.min(0) - 0.2, ends.max(0) + 0.2
-        q_ref = scene.q if scene.q is not None else None
 
         def knots(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             z = z.reshape(n, 6)
             pos = lo + (z[:, :3] + 1.0) / 2.0 * (hi - lo)
             rot = Rotation.from_euler("xyz", z[:, 3:] * np.pi).as_matrix()
-            return (np.concatenate([start[None, :3, 3], pos, goal[None, :3, 3]]),
-                    np.concatenate([start[None, :3, :3], rot, goal[None, :3, :3]]))
+            return prob.with_ends(pos, rot)  # the planner's fixed approach / retreat legs too: the same problem
 
         def dense(kp: np.ndarray, kr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             ps, rs = [kp[:1]], [kr[:1]]
@@ -99,8 +99,10 @@ class RekepStyleSolver:
         # initial guess: the straight line, encoded
         z0 = np.zeros((n, 6))
         fr = np.arange(1, n + 1) / (n + 1)
-        z0[:, :3] = 2.0 * (start[:3, 3] + fr[:, None] * (goal[:3, 3] - start[:3, 3]) - lo) / (hi - lo) - 1.0
-        z0[:, 3:] = np.stack([Rotation.from_matrix(G.slerp_rot(start[:3, :3], goal[:3, :3], f)).as_euler("xyz") / np.pi for f in fr])
+        a = start if prob.lead_in is None else prob.lead_in
+        b = goal if prob.lead_out is None else prob.lead_out
+        z0[:, :3] = 2.0 * (a[:3, 3] + fr[:, None] * (b[:3, 3] - a[:3, 3]) - lo) / (hi - lo) - 1.0
+        z0[:, 3:] = np.stack([Rotation.from_matrix(G.slerp_rot(a[:3, :3], b[:3, :3], f)).as_euler("xyz") / np.pi for f in fr])
         res = dual_annealing(
             cost, bounds=[(-1.0, 1.0)] * (6 * n), x0=np.clip(z0.ravel(), -1, 1), maxfun=self.maxfun, seed=seed,
             minimizer_kwargs={"method": "SLSQP", "options": {"maxiter": 20}},

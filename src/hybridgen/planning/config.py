@@ -29,6 +29,8 @@ class PlannerConfig:
     pos_scale: float = 0.1  # m per unit of a decision variable
     rot_scale: float = 0.5  # rad per unit of a decision variable
     var_bound: float = 4.0  # |x| bound in scaled units (0.4 m, 2 rad)
+    approach_offset: float = 0.08  # m: straight leg along the tool z axis into a tight goal / out of a tight start (0: none)
+    leg_slack: float = 0.003  # m: a leg may be this much tighter than its end's own clearance
     # dense samples used inside the optimiser
     opt_step_pos: float = 0.03  # m between optimiser samples
     opt_step_rot: float = 0.15  # rad between optimiser samples

@@ -68,15 +68,26 @@ class Densifier:
     the knots is not broken by spline overshoot.
     """
 
-    def __init__(self, n_knots: int, ts: np.ndarray):
+    def __init__(self, n_knots: int, ts: np.ndarray, linear_first: bool = False, linear_last: bool = False):
         self.ts = np.asarray(ts, dtype=float)
         knots = np.linspace(0.0, 1.0, n_knots)
-        if n_knots == 2:
-            self.basis = np.stack([1.0 - self.ts, self.ts], axis=1)
-        else:
-            self.basis = CubicSpline(knots, np.eye(n_knots), axis=0, bc_type="natural")(self.ts)
         self.seg = np.clip(np.searchsorted(knots, self.ts, side="right") - 1, 0, n_knots - 2)
         self.u = (self.ts - knots[self.seg]) / (knots[self.seg + 1] - knots[self.seg])
+        # straight first / last leg (approach, retreat); the spline runs over the knots between
+        i0 = 1 if linear_first and n_knots > 2 else 0
+        i1 = n_knots - 2 if linear_last and n_knots - 2 > i0 else n_knots - 1
+        self.basis = np.zeros((len(self.ts), n_knots))
+        inner = (self.seg >= i0) & (self.seg < i1)
+        if i1 - i0 == 1:
+            rows = np.flatnonzero(inner)
+            self.basis[rows, self.seg[rows]] = 1.0 - self.u[rows]
+            self.basis[rows, self.seg[rows] + 1] = self.u[rows]
+        else:
+            spline = CubicSpline(knots[i0 : i1 + 1], np.eye(i1 - i0 + 1), axis=0, bc_type="natural")
+            self.basis[inner, i0 : i1 + 1] = spline(self.ts[inner])
+        for rows in (np.flatnonzero(~inner),):
+            self.basis[rows, self.seg[rows]] = 1.0 - self.u[rows]
+            self.basis[rows, self.seg[rows] + 1] = self.u[rows]
 
     def __call__(self, positions: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = self.basis @ positions
@@ -86,9 +97,11 @@ class Densifier:
         return pos, rots
 
 
-def densify(positions: np.ndarray, rotations: np.ndarray, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def densify(
+    positions: np.ndarray, rotations: np.ndarray, ts: np.ndarray, linear_ends: tuple[bool, bool] = (False, False)
+) -> tuple[np.ndarray, np.ndarray]:
     """One-off densification (see :class:`Densifier`)."""
-    return Densifier(len(positions), ts)(positions, rotations)
+    return Densifier(len(positions), ts, *linear_ends)(positions, rotations)
 
 
 def path_length(pos: np.ndarray, rots: np.ndarray) -> tuple[float, float]:
@@ -97,7 +110,8 @@ def path_length(pos: np.ndarray, rots: np.ndarray) -> tuple[float, float]:
 
 
 def resample_control_rate(
-    positions: np.ndarray, rotations: np.ndarray, step_pos: float, step_rot: float, fine: int = 400
+    positions: np.ndarray, rotations: np.ndarray, step_pos: float, step_rot: float, fine: int = 400,
+    linear_ends: tuple[bool, bool] = (False, False),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Dense poses (N, 4, 4) after the start, the last one the goal, no step over step_pos / step_rot.
 
@@ -105,12 +119,12 @@ def resample_control_rate(
     control step moves at most one limit's worth in position or rotation.
     """
     ts = np.linspace(0.0, 1.0, fine)
-    pos, rots = densify(positions, rotations, ts)
+    pos, rots = densify(positions, rotations, ts, linear_ends)
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1) / step_pos
     da = geodesic_angles(rots) / step_rot
     prog = np.concatenate([[0.0], np.cumsum(np.maximum(dp, da))])
     n = max(1, int(np.ceil(prog[-1] * 1.02)))  # 2 % slack for the piecewise-linear progress estimate
     t_out = np.interp(np.linspace(0.0, prog[-1], n + 1)[1:], prog, ts)
     t_out[-1] = 1.0
-    pos_o, rots_o = densify(positions, rotations, t_out)
+    pos_o, rots_o = densify(positions, rotations, t_out, linear_ends)
     return G.make_pose(pos_o, rots_o), t_out

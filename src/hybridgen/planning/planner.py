@@ -65,26 +65,66 @@ class _Problem:
         if len(self.held) and (self.held.min() < 0 or self.held.max() >= len(self.keypoints)):
             raise PlanningError(f"held keypoint indices {self.held.tolist()} out of range for {len(self.keypoints)} keypoints")
         self.held_local = (self.keypoints[self.held] - start[:3, 3]) @ start[:3, :3]  # in the start EE frame
-        dist = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
-        ang = G.rotation_angle(start[:3, :3], goal[:3, :3])
-        self.n_ctrl = cfg.num_control_poses or int(np.clip(round(dist / cfg.control_spacing), 1, 3))
-        self.fracs = np.arange(1, self.n_ctrl + 1) / (self.n_ctrl + 1)
-        self.base_pos = start[:3, 3] + self.fracs[:, None] * (goal[:3, 3] - start[:3, 3])
-        delta = G.mat_to_axisangle(goal[:3, :3] @ start[:3, :3].T)
-        self.base_rot = rotvec_to_mat(self.fracs[:, None] * delta) @ start[:3, :3]
-        n = int(np.ceil(max(dist / cfg.opt_step_pos, ang / cfg.opt_step_rot))) + 1
-        self.ts = np.linspace(0.0, 1.0, int(np.clip(n, cfg.min_opt_samples, cfg.max_opt_samples)))
-        self.densify = Densifier(self.n_ctrl + 2, self.ts)
-        idx = np.arange(0, len(self.ts), max(1, cfg.ik_stride))
-        self.ik_idx = np.unique(np.append(idx, len(self.ts) - 1))
-        self.interior = np.ones(len(self.ts), dtype=bool)
-        self.interior[[0, -1]] = False
         self.proxy = scene.proxy_points(cfg.proxy_spacing)
         self.scene = scene
         self.fine_sdf: AnalyticSDF | None = None
         self.sdf = self._make_sdf(scene)
+        self.lead_in, self.lead_out = self._legs()
+        a = start if self.lead_in is None else self.lead_in
+        b = goal if self.lead_out is None else self.lead_out
+        self.linear_ends = (self.lead_in is not None, self.lead_out is not None)
+        dist = float(np.linalg.norm(b[:3, 3] - a[:3, 3]))
+        ang = G.rotation_angle(a[:3, :3], b[:3, :3])
+        self.n_ctrl = cfg.num_control_poses or int(np.clip(round(dist / cfg.control_spacing), 1, 3))
+        self.fracs = np.arange(1, self.n_ctrl + 1) / (self.n_ctrl + 1)
+        self.base_pos = a[:3, 3] + self.fracs[:, None] * (b[:3, 3] - a[:3, 3])
+        delta = G.mat_to_axisangle(b[:3, :3] @ a[:3, :3].T)
+        self.base_rot = rotvec_to_mat(self.fracs[:, None] * delta) @ a[:3, :3]
+        dist += cfg.approach_offset * sum(self.linear_ends)
+        n = int(np.ceil(max(dist / cfg.opt_step_pos, ang / cfg.opt_step_rot))) + 1
+        self.ts = np.linspace(0.0, 1.0, int(np.clip(n, cfg.min_opt_samples, cfg.max_opt_samples)))
+        self.densify = Densifier(self.n_ctrl + 2 + sum(self.linear_ends), self.ts, *self.linear_ends)
+        idx = np.arange(0, len(self.ts), max(1, cfg.ik_stride))
+        self.ik_idx = np.unique(np.append(idx, len(self.ts) - 1))
+        self.interior = np.ones(len(self.ts), dtype=bool)
+        self.interior[[0, -1]] = False
         self.n_evals = 0
         self._cache: dict[bytes, dict] = {}
+
+    def _legs(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Straight retreat from a tight start / approach to a tight goal along the tool z axis.
+
+        An end is tight when its clearance is under ``collision_margin`` (fingers around a
+        handle, a nut resting on the table or just over a peg); such an end is reached or
+        left through a narrow corridor along the gripper's approach axis, which a smooth
+        curve through a few control poses rarely threads. The leg (``approach_offset`` long,
+        the end's orientation) is kept when its far end is clearer than the end itself, is
+        reachable by IK, and the leg's clearance outside ``endpoint_radius`` is no worse than
+        the end's own (or ``min_clearance``) by more than ``leg_slack``: the corridor a
+        demonstrated grasp or placement pose comes with. The leg then counts as part of that
+        end when the path is judged (its clearance is reported as ``info["leg_clearance"]``).
+        """
+        cfg = self.cfg
+        if cfg.approach_offset <= 0:
+            return None, None
+        if self.fine_sdf is None:
+            self.fine_sdf = AnalyticSDF(self.scene.model, self.scene.data, self.region_obstacles)
+        steps = np.linspace(0.0, 1.0, max(2, int(np.ceil(cfg.approach_offset / 0.005)) + 1))
+        out = []
+        for end in (self.start, self.goal):
+            c0 = float(fine_clearance(self.scene, end[None], cfg.proxy_spacing, self.fine_sdf)[0])
+            if c0 >= cfg.collision_margin:  # not tight: no leg
+                out.append(None)
+                continue
+            leg = np.repeat(end[None], len(steps), axis=0)
+            leg[:, :3, 3] = end[:3, 3] - steps[:, None] * cfg.approach_offset * end[:3, 2]
+            clear = fine_clearance(self.scene, leg, cfg.validate_spacing, self.fine_sdf)
+            away = steps * cfg.approach_offset > cfg.endpoint_radius
+            ok = clear[-1] > clear[0] and clear[away].min() >= min(c0, cfg.min_clearance) - cfg.leg_slack
+            if ok and self.ik is not None:
+                ok = self.ik.solve(leg[-1], self.q_start, samples=36, interval_deg=360.0) is not None
+            out.append(leg[-1] if ok else None)
+        return out[0], out[1]
 
     def _make_sdf(self, scene: PlanningScene):
         """Build the collision backend once per segment over the region start/goal + padding.
@@ -113,13 +153,19 @@ class _Problem:
         return 6 * self.n_ctrl
 
     def control_poses(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Knot positions / rotations: start, the control poses (offsets from the straight line), goal."""
+        """Knot positions / rotations: start, [lead-in], the control poses (offsets from the straight line), [lead-out], goal."""
         x = x.reshape(self.n_ctrl, 6)
         pos = self.base_pos + self.cfg.pos_scale * x[:, :3]
         rot = rotvec_to_mat(self.cfg.rot_scale * x[:, 3:]) @ self.base_rot
+        return self.with_ends(pos, rot)
+
+    def with_ends(self, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Inner control poses (n, 3) / (n, 3, 3) -> all knots, with the fixed legs where there are any."""
+        first = [self.start] + ([self.lead_in] if self.lead_in is not None else [])
+        last = ([self.lead_out] if self.lead_out is not None else []) + [self.goal]
         return (
-            np.concatenate([self.start[None, :3, 3], pos, self.goal[None, :3, 3]]),
-            np.concatenate([self.start[None, :3, :3], rot, self.goal[None, :3, :3]]),
+            np.concatenate([np.stack([p[:3, 3] for p in first]), pos, np.stack([p[:3, 3] for p in last])]),
+            np.concatenate([np.stack([p[:3, :3] for p in first]), rot, np.stack([p[:3, :3] for p in last])]),
         )
 
     def constraint_values(self, pos: np.ndarray, rots: np.ndarray) -> np.ndarray:
@@ -303,7 +349,8 @@ def validate_path(
 
     Shared by the planner and the baseline so both are measured the same way.
     """
-    poses, _ = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot)
+    ends = getattr(prob, "linear_ends", (False, False))
+    poses, t_out = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot, linear_ends=ends)
     cvals = prob.constraint_values(poses[:, :3, 3], poses[:, :3, :3])
     max_c = float(cvals.max()) if cvals.size else 0.0
     all_poses = np.concatenate([prob.start[None], poses])
@@ -314,6 +361,11 @@ def validate_path(
     away = (np.linalg.norm(p - prob.start[:3, 3], axis=1) > cfg.endpoint_radius) & (
         np.linalg.norm(p - prob.goal[:3, 3], axis=1) > cfg.endpoint_radius
     )
+    t_all = np.concatenate([[0.0], t_out])
+    leg_len = 1.0 / (len(kp) - 1)
+    on_leg = ((t_all <= leg_len + 1e-9) & ends[0]) | ((t_all >= 1.0 - leg_len - 1e-9) & ends[1])
+    leg_clear = float(clear[on_leg].min()) if on_leg.any() else float("inf")
+    away &= ~on_leg
     clear_int = float(clear[away].min()) if away.any() else float("inf")
     joints, ik_ok, ik_frac = None, None, 1.0
     if prob.ik is not None:
@@ -332,7 +384,8 @@ def validate_path(
         min_clearance_interior=clear_int, max_constraint_cost=max_c, ik_feasible=ik_ok,
         ik_feasible_fraction=ik_frac, goal_error=goal_err, solve_time_s=time.perf_counter() - t0,
         n_evals=prob.n_evals, n_starts=n_starts, solver=cfg.solver, straight_line=straight,
-        info={"n_control_poses": prob.n_ctrl, "n_opt_samples": len(prob.ts), "sdf_backend": cfg.sdf_backend},
+        info={"n_control_poses": prob.n_ctrl, "n_opt_samples": len(prob.ts), "sdf_backend": cfg.sdf_backend,
+              "lead_in": bool(ends[0]), "lead_out": bool(ends[1]), "leg_clearance": leg_clear},
     )
 
 
@@ -365,7 +418,7 @@ def _clean(ev: dict, cfg: PlannerConfig) -> bool:
 
 
 def _endpoint_ik_failure(ik: PandaIK, start: np.ndarray, goal: np.ndarray, q_start: np.ndarray | None) -> str:
-    if q_start is None:
+    if q_start is None or ik.solve(start, q_start, samples=36, interval_deg=360.0) is None:
         return f"start pose unreachable: no IK solution (link7 {ik.reach_excess(start):.3f} m beyond reach)"
     if ik.solve(goal, q_start, samples=36, interval_deg=360.0) is None:
         return f"goal pose unreachable: no IK solution (link7 {ik.reach_excess(goal):.3f} m beyond reach)"
