@@ -129,7 +129,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     cfg = _gen_config(args)
     sources = load_sources(args.source)
     env = make_env(cfg.task)
-    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet)
+    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers)
     d = stats.as_dict()
     print(
         f"{cfg.task}: {d['successes']} successes in {d['attempts']} attempts "
@@ -274,6 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--max-attempts", dest="max_attempts", type=int, default=None)
     g.add_argument("--action-noise", dest="action_noise", type=float, default=None)
     g.add_argument("--interpolation-steps", dest="interpolation_steps", type=int, default=None)
+    g.add_argument("--workers", type=int, default=1, help="attempt processes (attempts are independent)")
     g.add_argument("--resume", action="store_true")
     g.add_argument("--quiet", action="store_true")
     g.set_defaults(fn=_cmd_generate)
@@ -314,6 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="ablation: R segments by linear interpolation instead of the planner")
     rn.add_argument("--selection", choices=SELECTION_STRATEGIES, default=None)
     rn.add_argument("--seed", type=int, default=None)
+    rn.add_argument("--workers", type=int, default=None, help="attempt processes per stage")
     rn.set_defaults(fn=_cmd_run)
 
     cc = sub.add_parser("constraints", help="check a constraint program (the sandbox's rules) and print its stages")

@@ -43,6 +43,7 @@ class RunConfig:
     seed: int = 0
     max_attempts_factor: float = 6.0  # give up on a stage after this many attempts per wanted demo
     progress: bool = True
+    workers: int = 1  # attempt processes per stage
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -127,7 +128,7 @@ def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) 
 
     env = make_env(cfg.task)
     try:
-        return generate(env, sources, gen, out, resume=True, progress=cfg.progress, ctx=ctx)
+        return generate(env, sources, gen, out, resume=True, progress=cfg.progress, ctx=ctx, workers=cfg.workers)
     finally:
         env.close()
 
@@ -149,9 +150,7 @@ def run_pipeline(cfg: RunConfig) -> dict:
         hyb = replace(base, transform="grasp_relative", selection=cfg.selection)
         s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
         st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
-        summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict(),
-                             "planner_calls": ctx.calls, "planner_failures": ctx.failures,
-                             "planner_seconds": ctx.seconds, "planner_failure_reasons": ctx.reasons}
+        summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}
         if st1.successes == 0:
             raise GenerationError(f"stage 1 produced no successful demos in {st1.attempts} attempts")
         s2 = replace(hyb, num=cfg.num, replan="none", seed=cfg.seed + 1, max_attempts=_cap(cfg, cfg.num))

@@ -37,6 +37,16 @@ class ReplanContext:
     seconds: float = 0.0
     reasons: dict[str, int] = field(default_factory=dict)
 
+    def __reduce__(self):
+        """Picklable for worker processes: the program travels as its checked source text."""
+        text = self.program.source_text if self.program is not None else None
+        origin = self.program.origin if self.program is not None else None
+        cfg = getattr(self.planner, "config", None) if self.planner is not None else None
+        return (_rebuild, (text, origin, self.keypoints, self.planner is not None, cfg))
+
+    def snapshot(self) -> tuple[int, int, float]:
+        return self.calls, self.failures, self.seconds
+
     @staticmethod
     def from_bundled(family: str, program: ConstraintProgram | None, planner=None) -> "ReplanContext":
         from ..constraints.bundled import bundled_keypoints
@@ -101,3 +111,15 @@ def plan_run(
         return fallback
     poses = np.asarray(res.poses)
     return poses[:-1] if len(poses) > 1 else poses
+
+
+def _rebuild(text, origin, keypoints, has_planner, planner_cfg) -> ReplanContext:
+    from ..constraints.program import parse_program
+
+    program = parse_program(text, origin) if text is not None else None
+    planner = None
+    if has_planner:
+        from ..planning import PathPlanner
+
+        planner = PathPlanner(planner_cfg)
+    return ReplanContext(program, list(keypoints), planner)
