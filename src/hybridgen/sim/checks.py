@@ -117,3 +117,38 @@ def lid_angle(env) -> float:
 def coffee_pod_inserted_lid_closed(env) -> bool:
     """Pod seated in the holder and the lid closed to below 15 degrees."""
     return bool(pod_in_holder(env) and lid_angle(env) < np.deg2rad(15))
+
+
+for _obj in ("piece_1", "piece_2"):
+    _register_grasp(_obj)
+
+
+@check("piece_1_in_base")
+def piece_1_in_base(env) -> bool:
+    """piece_1 upright, centred in the base's socket (within its clearance) and down on its floor."""
+    from .objects.dims import ASSEMBLY as A
+
+    pos, rot = _body_pose(env, "piece_1")
+    _, base_rot = _body_pose(env, "base")
+    rel = base_rot.T @ (pos - env.site_pos("base", "socket"))
+    upright = float(rot[:, 2] @ base_rot[:, 2]) > np.cos(np.deg2rad(10))
+    bottom = rel[2] - A.p1_half[2]
+    return bool(upright and max(abs(rel[0]), abs(rel[1])) < A.socket_inner - A.p1_half[0] + 0.002 and -0.003 < bottom < 0.004)
+
+
+@check("piece_2_on_piece_1")
+def piece_2_on_piece_1(env) -> bool:
+    """piece_2's hole around piece_1's peg and piece_2 resting on piece_1's top."""
+    from .objects.dims import ASSEMBLY as A
+
+    pos, _ = _body_pose(env, "piece_2")
+    _, rot1 = _body_pose(env, "piece_1")
+    rel = rot1.T @ (pos - env.site_pos("piece_1", "peg_base"))
+    bottom = rel[2] - A.p2_half_h
+    return bool(np.hypot(rel[0], rel[1]) < A.p2_hole - A.peg_radius + 0.002 and -0.003 < bottom < 0.004)
+
+
+@check("three_piece_assembled")
+def three_piece_assembled(env) -> bool:
+    """Both insertions hold at once: piece_1 in the socket and piece_2 on piece_1's peg."""
+    return piece_1_in_base(env) and piece_2_on_piece_1(env)

@@ -11,10 +11,17 @@ from ..dataset.record import Episode, Recorder
 from ..errors import SourceError, TaskError
 from ..sim.env import SimEnv
 from .expert import Phase, Style, run_phases
+from .assembly_expert import three_piece_phases
+from .fine_expert import coffee_phases, threading_phases
 from .square_expert import square_phases
 
 PhaseScript = Callable[[SimEnv, np.random.Generator], Iterator[Phase]]
-EXPERTS: dict[str, PhaseScript] = {"square": square_phases}
+EXPERTS: dict[str, PhaseScript] = {
+    "square": square_phases,
+    "threading": threading_phases,
+    "coffee": coffee_phases,
+    "three_piece_assembly": three_piece_phases,
+}
 
 
 @dataclass

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..errors import TaskError
 from .spec import TaskSpec
+from .assembly import THREE_PIECE_TASKS
 from .fine import COFFEE_TASKS, THREADING_TASKS
 from .square import SQUARE_TASKS
 
@@ -29,5 +30,5 @@ def all_tasks() -> list[TaskSpec]:
     return [_TASKS[k] for k in sorted(_TASKS)]
 
 
-for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS):
+for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS, *THREE_PIECE_TASKS):
     register(_spec)

@@ -74,3 +74,30 @@ NEEDLE = NeedleDims()
 TRIPOD = TripodDims()
 COFFEE = CoffeeDims()
 POD = PodDims()
+
+
+@dataclass(frozen=True)
+class AssemblyDims:
+    """Three-piece assembly: a base with a square socket, a block with a peg, a holed plate.
+
+    piece_1 (square block) drops into the base socket; piece_2 (square plate with a
+    square hole) slides over piece_1's round peg.
+    """
+
+    base_half: tuple[float, float, float] = (0.06, 0.06, 0.01)
+    socket_inner: float = 0.024  # half width of the socket hole
+    socket_wall: float = 0.008
+    socket_height: float = 0.03
+    p1_half: tuple[float, float, float] = (0.02, 0.02, 0.025)
+    peg_radius: float = 0.008
+    peg_half: float = 0.012
+    p2_outer: float = 0.025  # half width
+    p2_hole: float = 0.012  # half width of the hole
+    p2_half_h: float = 0.01
+
+    @property
+    def socket_floor(self) -> float:
+        return 2 * self.base_half[2]
+
+
+ASSEMBLY = AssemblyDims()

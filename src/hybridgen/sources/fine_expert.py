@@ -1,0 +1,195 @@
+"""Scripted experts for the fine insertion tasks: Threading (needle through ring) and Coffee.
+
+Both grasp from above with the gripper pointing down and steer the *held object's*
+measured pose (closed loop, so slip in the hand is corrected) as an operator watching
+the object would.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import numpy as np
+
+from .. import geometry as G
+from ..sim.env import SimEnv
+from ..sim.objects.dims import COFFEE, NEEDLE, POD, TRIPOD
+from .expert import Phase
+from .square_expert import _down_rotation
+
+
+def _yaw(v: np.ndarray) -> float:
+    return float(np.arctan2(v[1], v[0]))
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+def _eef_for(e: SimEnv, obj: str, obj_goal: np.ndarray) -> np.ndarray:
+    """Grip-site goal that puts the held object at ``obj_goal`` given its live pose in the hand."""
+    obj_in_eef = G.pose_inv(e.eef_pose()) @ e.object_pose(obj)
+    return obj_goal @ G.pose_inv(obj_in_eef)
+
+
+def _hold(name: str, gripper: float, steps: int) -> Phase:
+    return Phase(name, lambda e: e.eef_pose(), gripper, pos_tol=1.0, rot_tol=1.0, hold=steps, max_steps=steps + 2, noise_scale=0.2)
+
+
+def _rise(state: dict, key: str, dz: float, gripper: float, **kw) -> Phase:
+    def goal(e: SimEnv) -> np.ndarray:
+        start = state.setdefault(key, e.eef_pose())
+        return G.make_pose(start[:3, 3] + [0, 0, dz], start[:3, :3])
+
+    return Phase(key, goal, gripper, pos_tol=0.01, rot_tol=0.2, **kw)
+
+
+# --------------------------------------------------------------------------- threading
+def _ring(e: SimEnv) -> tuple[np.ndarray, np.ndarray]:
+    """Ring centre and unit axis (tripod body x) in the world."""
+    return e.env.site_pos("tripod", "ring"), e.object_pose("tripod")[:3, 0]
+
+
+def _threading_plan(e: SimEnv) -> dict:
+    """Travel direction through the ring and the grasp side that keeps wrist turns small."""
+    needle = e.object_pose("needle")
+    centre, axis = _ring(e)
+    d = axis if (centre - needle[:3, 3]) @ axis > 0 else -axis
+    goal_yaw = _yaw(d)
+    eef_yaw = _yaw(e.eef_pose()[:3, 0])
+    needle_yaw = _yaw(needle[:3, 0])
+    best = min(
+        (abs(_wrap(needle_yaw + s * np.pi / 2 - eef_yaw)) + abs(_wrap(goal_yaw + s * np.pi / 2 - eef_yaw)), s) for s in (1.0, -1.0)
+    )
+    return {"d": d, "goal_yaw": goal_yaw, "side": best[1]}
+
+
+def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
+    """Approach the handle, grasp, lift, line the rod up with the ring axis, push through."""
+    approach_h = rng.uniform(0.05, 0.10)
+    grasp_dx = rng.uniform(-0.012, 0.0)
+    grasp_dz = rng.uniform(-0.002, 0.003)
+    lift_dz = rng.uniform(0.03, 0.06)
+    pre = rng.uniform(0.03, 0.05)
+    depth = rng.uniform(0.025, 0.035)
+    state: dict = {}
+
+    def grasp_pose(e: SimEnv, dz: float) -> np.ndarray:
+        plan = state.setdefault("plan", _threading_plan(e))
+        needle = e.object_pose("needle")
+        rot = state.setdefault("grasp_rot", _down_rotation(plan["side"] * needle[:3, 1]))
+        return G.make_pose(needle[:3, 3] + grasp_dx * needle[:3, 0] + [0, 0, dz], rot)
+
+    yield Phase("approach", lambda e: grasp_pose(e, approach_h), -1.0, pos_tol=0.01, rot_tol=0.08)
+    yield Phase("descend", lambda e: grasp_pose(e, grasp_dz), -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
+    yield Phase("close", lambda e: grasp_pose(e, grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
+
+    def lifted(e: SimEnv) -> np.ndarray:
+        start = state.setdefault("lift_from", e.eef_pose())
+        centre, _ = _ring(e)
+        return G.make_pose(np.array([start[0, 3], start[1, 3], centre[2] + lift_dz]), start[:3, :3])
+
+    def needle_at(offset: float, dz: float = 0.0):
+        """Needle goal: rod along the travel direction, tip ``offset`` metres past the ring plane."""
+
+        def goal(e: SimEnv) -> np.ndarray:
+            d, yaw = state["plan"]["d"], state["plan"]["goal_yaw"]
+            centre, _ = _ring(e)
+            origin = centre + d * (offset - NEEDLE.rod_end) + [0, 0, dz]
+            return _eef_for(e, "needle", G.make_pose(origin, G.rot_z(yaw)))
+
+        return goal
+
+    yield Phase("lift", lifted, 1.0, pos_tol=0.015, rot_tol=0.2)
+    yield Phase("transport", needle_at(-pre - 0.04, lift_dz * 0.5), 1.0, pos_tol=0.02, rot_tol=0.15, servo=True)
+    yield Phase("align", needle_at(-pre), 1.0, pos_tol=0.003, rot_tol=0.03, hold=int(rng.integers(1, 4)), servo=True, noise_scale=0.4)
+    yield Phase("thread", needle_at(depth), 1.0, pos_tol=0.003, rot_tol=0.05, speed=float(rng.uniform(0.4, 0.7)), servo=True,
+                noise_scale=0.3, max_steps=100)
+    yield _hold("hold", 1.0, int(rng.integers(4, 9)))
+
+
+# --------------------------------------------------------------------------- coffee
+def _machine(e: SimEnv) -> np.ndarray:
+    return e.object_pose("coffee_machine")
+
+
+def _lid_tip_target(e: SimEnv, theta: float, r: float, h: float) -> np.ndarray:
+    """World point on the lid's outer side at angle ``theta``: radius r from the hinge, h off the face."""
+    m = _machine(e)
+    hinge = np.asarray(COFFEE.hinge)
+    c, s = np.cos(theta), np.sin(theta)
+    local = hinge + np.array([0.0, r * c - (2 * COFFEE.lid_half[2] + h) * s, r * s + (2 * COFFEE.lid_half[2] + h) * c])
+    return m[:3, :3] @ local + m[:3, 3]
+
+
+def coffee_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
+    """Grasp the pod from above, drop it into the holder, then sweep the lid shut from behind."""
+    approach_h = rng.uniform(0.05, 0.10)
+    grasp_dz = rng.uniform(0.004, 0.009)  # grip site above the pod centre: fingers on its top half
+    carry_h = rng.uniform(0.05, 0.08)
+    drop_depth = rng.uniform(0.010, 0.016)
+    push_r = rng.uniform(0.70, 0.85) * 2 * COFFEE.lid_half[1]
+    state: dict = {}
+
+    def hand_rot(e: SimEnv) -> np.ndarray:
+        """Fingers along the hinge axis (machine x), the sign nearer the current wrist yaw."""
+        if "rot" not in state:
+            mx = _machine(e)[:3, 0]
+            eef_yaw = _yaw(e.eef_pose()[:3, 0])
+            sign = 1.0 if abs(_wrap(_yaw(mx) - eef_yaw)) <= abs(_wrap(_yaw(-mx) - eef_yaw)) else -1.0
+            state["rot"] = _down_rotation(sign * mx)
+        return state["rot"]
+
+    def at_pod(dz: float):
+        return lambda e: G.make_pose(e.object_pose("coffee_pod")[:3, 3] + [0, 0, dz], hand_rot(e))
+
+    yield Phase("approach", at_pod(approach_h), -1.0, pos_tol=0.01, rot_tol=0.08)
+    yield Phase("descend", at_pod(grasp_dz), -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
+    yield Phase("close", at_pod(grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
+
+    holder_top = COFFEE.rim_z + POD.half_height
+
+    def pod_over_holder(z_above_rim: float):
+        def goal(e: SimEnv) -> np.ndarray:
+            m = _machine(e)
+            pos = m[:3, 3] + [0, 0, holder_top + z_above_rim]
+            return _eef_for(e, "coffee_pod", G.make_pose(pos, m[:3, :3]))
+
+        return goal
+
+    def lifted(e: SimEnv) -> np.ndarray:
+        start = state.setdefault("lift_from", e.eef_pose())
+        z = _machine(e)[2, 3] + holder_top + carry_h + 0.02
+        return G.make_pose(np.array([start[0, 3], start[1, 3], z]), start[:3, :3])
+
+    def pod_goal_rot_free(z_above_rim: float):
+        # only the position matters for a cylinder: keep the hand's rotation, move the pod
+        def goal(e: SimEnv) -> np.ndarray:
+            g = pod_over_holder(z_above_rim)(e)
+            return G.make_pose(g[:3, 3], hand_rot(e))
+
+        return goal
+
+    yield Phase("lift", lifted, 1.0, pos_tol=0.015, rot_tol=0.2)
+    yield Phase("transport", pod_goal_rot_free(carry_h), 1.0, pos_tol=0.01, rot_tol=0.1, servo=True)
+    yield Phase("hover", pod_goal_rot_free(0.012), 1.0, pos_tol=0.002, rot_tol=0.03, hold=int(rng.integers(1, 4)), servo=True, noise_scale=0.3)
+    yield Phase("lower", pod_goal_rot_free(-drop_depth), 1.0, pos_tol=0.002, rot_tol=0.05, speed=0.5, servo=True, noise_scale=0.3, max_steps=60)
+    yield _hold("release", -1.0, int(rng.integers(6, 10)))
+    yield _rise(state, "retract", 0.06, -1.0)
+
+    theta0 = COFFEE.lid_open
+
+    def behind_lid(dz: float, h: float):
+        return lambda e: G.make_pose(_lid_tip_target(e, theta0, push_r, h) + [0, 0, dz], hand_rot(e))
+
+    yield Phase("over_lid", behind_lid(0.06, 0.012), 1.0, pos_tol=0.01, rot_tol=0.08)
+    yield Phase("behind_lid", behind_lid(0.0, 0.012), 1.0, pos_tol=0.004, rot_tol=0.05, speed=0.6, noise_scale=0.4)
+
+    def sweep(e: SimEnv) -> np.ndarray:
+        # the hand leads the lid by a fixed angle: it follows the lid down as it gives way
+        angle = e.env.joint_qpos("coffee_machine", "lid_hinge")
+        theta = max(angle - 0.35, -0.15)
+        return G.make_pose(_lid_tip_target(e, theta, push_r, 0.004), hand_rot(e))
+
+    yield Phase("close_lid", sweep, 1.0, pos_tol=0.004, rot_tol=0.08, until=lambda e: e.is_success(), max_steps=120, noise_scale=0.5)
+    yield _rise(state, "leave", 0.05, 1.0, max_steps=30)
