@@ -193,40 +193,31 @@ def _cmd_constraints(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    """The main job on the embedded default: 10 sources on square_d0, generate on square_d1."""
+    """The main job on the embedded default: ``hybridgen run`` on square_d0, offline VLM, small sizes."""
+    import h5py
     import numpy as np
 
-    from .dataset.hdf5 import DatasetWriter, load_sources
     from .dataset.validate import validate
-    from .generation.generate import generate, stats_path
+    from .generation.pipeline import RunConfig, run_pipeline
     from .sim import make_env
-    from .sources.collect import collect
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    src = out / "source.hdf5"
-    if not src.exists():
-        env0 = make_env("square_d0")
-        writer = DatasetWriter(src, env0.env_args())
-        _, cstats = collect(env0, 10, seed=args.seed, on_demo=writer.add)
-        writer.close()
-        print(f"[1/3] collected 10 source demos on square_d0 ({cstats.attempts} attempts) -> {src}")
-    sources = load_sources(src)
-    gen = out / f"generated_{args.task}.hdf5"
-    env = make_env(args.task)
-    cfg = GenerationConfig(task=args.task, num=args.num, max_attempts=args.max_attempts, seed=args.seed)
-    stats = generate(env, sources, cfg, gen, resume=True, progress=True)
-    print(f"[2/3] generated {stats.successes} demos in {stats.attempts} attempts ({100 * stats.rate:.1f}%) -> {gen}")
-    print(validate(gen).text())
-    video = out / f"generated_{args.task}.mp4"
-    import h5py
-
-    with h5py.File(gen, "r") as f:
+    cfg = RunConfig(task=args.task, out=args.out, sources=10, stage1=args.stage1, num=args.num, seed=args.seed,
+                    max_attempts_factor=args.max_attempts_factor)
+    summary = run_pipeline(cfg)
+    final = Path(summary["stage2"]["file"])
+    print(validate(final).text())
+    with h5py.File(final, "r") as f:
         names = sorted(f["data"].keys(), key=lambda s: int(s.split("_")[1]))[:3]
-        demos = [(f["data"][n]["states"][()], f["data"][n].attrs["model_file"]) for n in names]
+        demos = [(np.asarray(f["data"][n]["states"][()]), str(f["data"][n].attrs["model_file"])) for n in names]
+    video = final.with_suffix(".mp4")
     if demos:
-        _write_video(str(video), env, [(np.asarray(s), str(x)) for s, x in demos])
-    print(f"[3/3] dataset: {gen}\n      stats:   {stats_path(gen)}\n      video:   {video if demos else '(no successes)'}")
+        _write_video(str(video), make_env(args.task), demos)
+    out = Path(args.out)
+    for stage in ("stage1", "stage2"):
+        s = summary[stage]
+        print(f"{stage}: {s['successes']} demos in {s['attempts']} attempts ({100 * s['success_rate']:.1f}%) -> {s['file']}")
+    print(f"dataset: {final}\nstats:   {out / 'run.json'} (and {final}.stats.json)\n"
+          f"video:   {video if demos else '(no successes)'}\nkeypoints: {out / 'keypoints.png'}")
     return 0
 
 
@@ -327,9 +318,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on the embedded default (what `make demo` runs)")
     d.add_argument("--out", default="out/demo")
-    d.add_argument("--task", default="square_d1")
-    d.add_argument("--num", type=int, default=24)
-    d.add_argument("--max-attempts", type=int, default=80)
+    d.add_argument("--task", default="square_d0")
+    d.add_argument("--stage1", type=int, default=10)
+    d.add_argument("--num", type=int, default=20)
+    d.add_argument("--max-attempts-factor", type=float, default=4.0)
     d.add_argument("--seed", type=int, default=0)
     d.set_defaults(fn=_cmd_demo)
     return p

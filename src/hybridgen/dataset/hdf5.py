@@ -175,6 +175,24 @@ class SourceDemo:
     def __len__(self) -> int:
         return len(self.actions)
 
+    @staticmethod
+    def from_episode(ep: Episode, name: str) -> "SourceDemo":
+        """A generated episode used directly as a source (as if written and read back)."""
+        a = ep.arrays()
+        dg = "datagen_info/"
+        return SourceDemo(
+            name=name,
+            actions=a["actions"],
+            states=a["states"],
+            model_xml=ep.model_xml,
+            eef_pose=a[dg + "eef_pose"],
+            target_pose=a[dg + "target_pose"],
+            gripper_action=a[dg + "gripper_action"],
+            object_poses={k: a[f"{dg}object_poses/{k}"] for k in ep.object_poses},
+            signals={k: a[f"{dg}subtask_term_signals/{k}"] for k in ep.signals},
+            extra={k: np.asarray(v) for k, v in ep.extra.items()},
+        )
+
 
 def load_sources(path: str | os.PathLike) -> list[SourceDemo]:
     """Every demo of a file that has the per-step record (``hybridgen prepare`` adds it)."""
