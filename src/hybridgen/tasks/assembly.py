@@ -2,6 +2,9 @@
 
 Ranges from MimicGen's variants (shared notes): D0 base fixed, pieces anywhere within
 +-0.22 m at a fixed pi/2 yaw; D1 base moves too; D2 adds yaw (base +-pi/4, pieces 0..pi).
+Deviation: x is capped at +0.12 m. Beyond it a Panda pointing down at table height is at
+its shoulder limit (joint 2 = 1.76 rad) with the elbow straight, and the OSC cannot pull
+back out of that pose (measured), so far-side placements would only test the robot.
 """
 
 from __future__ import annotations
@@ -38,13 +41,14 @@ def _assembly(name: str, base: Placement, pieces: Placement) -> TaskSpec:
     )
 
 
-_PIECES = Placement(x=(-0.22, 0.22), y=(-0.22, 0.22), rot=(PI / 2, PI / 2))
+_X = (-0.22, 0.12)  # see the module docstring
+_PIECES = Placement(x=_X, y=(-0.22, 0.22), rot=(PI / 2, PI / 2))
 THREE_PIECE_TASKS = (
     _assembly("three_piece_assembly_d0", Placement(x=(0.0, 0.0), y=(0.0, 0.0)), _PIECES),
-    _assembly("three_piece_assembly_d1", Placement(x=(-0.22, 0.22), y=(-0.22, 0.22)), _PIECES),
+    _assembly("three_piece_assembly_d1", Placement(x=_X, y=(-0.22, 0.22)), _PIECES),
     _assembly(
         "three_piece_assembly_d2",
-        Placement(x=(-0.22, 0.22), y=(-0.22, 0.22), rot=(-PI / 4, PI / 4)),
-        Placement(x=(-0.22, 0.22), y=(-0.22, 0.22), rot=(0.0, PI)),
+        Placement(x=_X, y=(-0.22, 0.22), rot=(-PI / 4, PI / 4)),
+        Placement(x=_X, y=(-0.22, 0.22), rot=(0.0, PI)),
     ),
 )
