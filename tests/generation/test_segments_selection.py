@@ -61,3 +61,9 @@ def test_attempt_seeds_are_distinct_and_stable():
     seeds = [attempt_seed(0, i) for i in range(1000)]
     assert len(set(seeds)) == 1000
     assert attempt_seed(0, 5) == attempt_seed(0, 5) != attempt_seed(1, 5)
+
+
+def test_one_step_signal_blip_does_not_end_the_subtask():
+    d = demo_with_grasp_at(60)
+    d.signals["grasp"][30] = 1  # a single-step false contact
+    assert signal_boundaries(d, get_task("square_d0")) == [60, 100]

@@ -92,17 +92,16 @@ def plan_run(
         return linear_path(start, goal, n_source)[:-1] if n_source > 1 else goal[None]
     import time
 
-    from ..planning.scene import PlanningScene
+    from ..planning.replan import plan_replannable
 
-    held_body = env.task.objects.get(held) if held else None
-    scene = PlanningScene.from_mujoco(env.mj_model, env.mj_data, held_bodies=[held_body] if held_body else [])
     stage = ctx.stage_for(held is not None)
-    held_idx = ctx.held_indices(held)
-    grasp_cost = (lambda i: 0.0 if i in held_idx else 1.0)  # noqa: E731
-    cons = [(lambda c: (lambda ee, kp: c(ee, kp, grasp_cost=grasp_cost)))(c) for c in (stage.paths if stage else ())]
+    held_idx = [i for i in ctx.held_indices(held) if ctx.keypoints[i].object != "end_effector"]
     t0 = time.perf_counter()
-    res = ctx.planner.plan(start, goal, scene, constraints=cons, keypoints=ctx.world_keypoints(env),
-                           held_keypoints=held_idx, gripper=gripper, seed=seed)
+    res = plan_replannable(
+        env, start, goal, stage.paths if stage else (), ctx.world_keypoints(env), held_idx,
+        [held] if held else [], gripper, ctx.planner.config, seed=seed,
+        ee_index=next((i for i, k in enumerate(ctx.keypoints) if k.object == "end_effector"), None),
+    )
     ctx.seconds += time.perf_counter() - t0
     ctx.calls += 1
     if not res.success:

@@ -9,11 +9,22 @@ from ..errors import SegmentationError
 from ..tasks import TaskSpec
 
 
-def signal_boundaries(demo: SourceDemo, task: TaskSpec) -> list[int]:
+def debounce(sig: np.ndarray, min_on: int) -> np.ndarray:
+    """Drop on-runs shorter than ``min_on`` steps (robosuite's contact-based grasp test blips)."""
+    out = sig.copy()
+    padded = np.concatenate([[False], sig, [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < min_on:
+            out[a:b] = False
+    return out
+
+
+def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = 3) -> list[int]:
     """End index (exclusive) of each subtask, before offsets.
 
     A subtask ends at the first step, after the previous boundary, where its term signal
-    switches on; the last subtask ends with the demo.
+    switches on and stays on for ``min_on`` steps; the last subtask ends with the demo.
     """
     ends: list[int] = []
     prev = 0
@@ -24,7 +35,7 @@ def signal_boundaries(demo: SourceDemo, task: TaskSpec) -> list[int]:
             continue
         if sub.term_signal not in demo.signals:
             raise SegmentationError(f"{demo.name}: no term signal {sub.term_signal!r}; has {sorted(demo.signals)}")
-        sig = np.asarray(demo.signals[sub.term_signal]).astype(bool)
+        sig = debounce(np.asarray(demo.signals[sub.term_signal]).astype(bool), min_on)
         on = np.flatnonzero(sig[prev + 1 :] & ~sig[prev:-1]) + prev + 1
         if len(on) == 0:
             hits = np.flatnonzero(sig[prev:]) + prev
