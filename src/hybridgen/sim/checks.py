@@ -81,7 +81,7 @@ def rod_ring_crossing(env) -> tuple[float, float, float]:
         s_tip, s_base = -s_tip, -s_base
     if abs(s_tip - s_base) < 1e-9:
         return s_tip, s_base, float("inf")
-    p = base + (tip - base) * (s_base / (s_base - s_tip)) if (s_base - s_tip) != 0 else tip
+    p = base + (tip - base) * (s_base / (s_base - s_tip))
     off = p - centre
     radial = float(np.linalg.norm(off - (off @ axis) * axis))
     return s_tip, s_base, radial
