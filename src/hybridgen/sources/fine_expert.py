@@ -13,35 +13,14 @@ import numpy as np
 
 from .. import geometry as G
 from ..sim.env import SimEnv
-from ..sim.objects.dims import COFFEE, NEEDLE, POD, TRIPOD
+from ..sim.objects.dims import COFFEE, NEEDLE, POD
 from .expert import Phase
+from .pick_place import eef_for as _eef_for
+from .pick_place import hold as _hold
+from .pick_place import rise as _rise
+from .pick_place import wrap as _wrap
+from .pick_place import yaw_of as _yaw
 from .square_expert import _down_rotation
-
-
-def _yaw(v: np.ndarray) -> float:
-    return float(np.arctan2(v[1], v[0]))
-
-
-def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
-
-
-def _eef_for(e: SimEnv, obj: str, obj_goal: np.ndarray) -> np.ndarray:
-    """Grip-site goal that puts the held object at ``obj_goal`` given its live pose in the hand."""
-    obj_in_eef = G.pose_inv(e.eef_pose()) @ e.object_pose(obj)
-    return obj_goal @ G.pose_inv(obj_in_eef)
-
-
-def _hold(name: str, gripper: float, steps: int) -> Phase:
-    return Phase(name, lambda e: e.eef_pose(), gripper, pos_tol=1.0, rot_tol=1.0, hold=steps, max_steps=steps + 2, noise_scale=0.2)
-
-
-def _rise(state: dict, key: str, dz: float, gripper: float, **kw) -> Phase:
-    def goal(e: SimEnv) -> np.ndarray:
-        start = state.setdefault(key, e.eef_pose())
-        return G.make_pose(start[:3, 3] + [0, 0, dz], start[:3, :3])
-
-    return Phase(key, goal, gripper, pos_tol=0.01, rot_tol=0.2, **kw)
 
 
 # --------------------------------------------------------------------------- threading
