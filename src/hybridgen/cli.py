@@ -147,25 +147,15 @@ def _cmd_keypoints(args: argparse.Namespace) -> int:
     return 0
 
 
-def _annotated_scene(first_state, model_xml: str, env):
-    """The keypoint-annotated first frame of the source demo, as the constraint prompt sends it."""
-    from .keypoints.annotate import annotate
-    from .keypoints.extract import extract_from_env
-    from .sim import SimState
-
-    env.set_state(SimState(flat=first_state, model_xml=model_xml))
-    result, obs = extract_from_env(env)
-    return annotate(obs.rgb, result.keypoints)
-
-
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from functools import partial
 
     from .dataset.hdf5 import load_sources
+    from .keypoints.command import annotated_scene
     from .segmentation.analyze import analyze_command
 
     first = load_sources(args.source)[0]
-    image = None if args.vlm == "offline" else partial(_annotated_scene, first.states[0], first.model_xml)
+    image = None if args.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
     return analyze_command(
         args.source, args.task, vlm=args.vlm, model=args.model, cache_dir=args.vlm_cache, base_url=args.base_url,
         contacts=args.contacts, program_out=args.program_out, keypoint_image=image,

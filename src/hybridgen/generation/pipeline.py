@@ -96,8 +96,15 @@ def analyze_sources(cfg: RunConfig, src: Path) -> None:
 
     if load_stored_program(src) is not None and all("pose_labels" in s.extra for s in load_sources(src)):
         return
+    from functools import partial
+
+    from ..keypoints.command import annotated_scene
+
+    first = load_sources(src)[0]
+    image = None if cfg.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
     out = io.StringIO()
-    rc = analyze_command(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, out=out)
+    rc = analyze_command(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, out=out,
+                         keypoint_image=image)
     if rc != 0:
         raise GenerationError(f"analysis of {src} failed:\n{out.getvalue()}")
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ConfigError
 from .annotate import annotate, heatmap_image, save_png
 from .extract import extract_from_env
@@ -57,3 +59,12 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
         Path(out_json).parent.mkdir(parents=True, exist_ok=True)
         Path(out_json).write_text(json.dumps(record, indent=2))
     return record
+
+
+def annotated_scene(first_state, model_xml: str, env) -> np.ndarray:  # noqa: ANN001 - a hybridgen.sim SimEnv
+    """The keypoint-annotated first frame of a source demo, the image the constraint prompt sends."""
+    from ..sim import SimState
+
+    env.set_state(SimState(flat=first_state, model_xml=model_xml))
+    result, obs = extract_from_env(env)
+    return annotate(obs.rgb, result.keypoints)
