@@ -38,6 +38,8 @@ VARIANTS = {
     "b_no_vlm": dict(selection="grt", replan="linear"),
     "c_random": dict(selection="random", replan="planner"),
 }
+# not in the paper: stage 2 that keeps replanning R runs (stage 1's generator on the stage-1 pool)
+EXTRA = {"e_replan_s2": "a_hybridgen"}
 
 
 def sources_with_analysis(path: str | None, seed: int) -> Path:
@@ -116,6 +118,11 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> d
         row["stage1_s"] = s1["s"]
         row["planner"] = (ctx.calls, ctx.failures)
         rows[name] = row
+        for extra, parent in EXTRA.items():
+            if parent == name:
+                rows[extra] = run_cell(env, s1_sources, s1cfg, attempts, seed, ctx)
+                rows[extra]["stage1_rate"] = s1["rate"]
+                rows[extra]["planner"] = (ctx.calls, ctx.failures)
     env.close()
     return rows
 
