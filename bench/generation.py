@@ -1,6 +1,6 @@
 """Generation benchmark: MimicGen-faithful success rates and overhead over the physics floor.
 
-For each variant: collect (or reuse) 10 square_d0 source demos, run N generation attempts,
+For each variant: collect (or reuse) 10 source demos on the family's D0 variant, run N generation attempts,
 then step the simulator through the same number of steps with the precomputed actions of
 the generated demos (the physics floor, same env, same run). Prints a table and ends with
 ``RESULT square_d0=<rate> square_d1=<rate> square_d2=<rate> overhead=<ratio>``.
@@ -25,15 +25,25 @@ from hybridgen.generation.attempt import attempt_seed, run_attempt
 from hybridgen.sim import SimState, make_env
 from hybridgen.sources.collect import collect
 
-PUBLISHED = {"square_d0": 73.7, "square_d1": 48.9, "square_d2": 31.8}  # MimicGen paper, human sources
+PUBLISHED = {  # MimicGen paper, human sources (../shared/notes/mimicgen.md)
+    "square_d0": 73.7, "square_d1": 48.9, "square_d2": 31.8,
+    "threading_d0": 51.0, "threading_d1": 39.2, "threading_d2": 21.6,
+    "coffee_d0": 78.2, "coffee_d1": 63.5, "coffee_d2": 27.7,
+    "three_piece_assembly_d0": 35.6, "three_piece_assembly_d1": 35.5, "three_piece_assembly_d2": 31.3,
+    "hammer_cleanup_d0": 47.6, "hammer_cleanup_d1": 20.4, "mug_cleanup_d0": 29.5, "mug_cleanup_d1": 17.0,
+    "coffee_preparation_d0": 53.2, "coffee_preparation_d1": 36.1, "nut_assembly_d0": 50.0,
+}
 REAL_MIMICGEN_S_PER_ATTEMPT = {"square_d0": 4.8, "square_d1": 5.3}  # measured here (robosuite 1.4.1)
 
 
-def _sources(path: str | None, seed: int):
+def _sources(path: str | None, seed: int, task: str):
+    """The given file, or 10 fresh scripted demos on the task family's D0 variant."""
     if path:
         return load_sources(path), path
+    from hybridgen.tasks import get_task
+
     tmp = Path(tempfile.mkdtemp()) / "src.hdf5"
-    env = make_env("square_d0")
+    env = make_env(f"{get_task(task).family}_d0")
     w = DatasetWriter(tmp, env.env_args())
     collect(env, 10, seed=seed, on_demo=w.add)
     w.close()
@@ -77,7 +87,10 @@ def main() -> int:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
     tasks = args.task or ["square_d0", "square_d1", "square_d2"]
-    sources, src_path = _sources(args.sources, args.seed)
+    families = {t.rsplit("_d", 1)[0] for t in tasks}
+    if len(families) > 1 and not args.sources:
+        raise SystemExit(f"tasks of several families {sorted(families)}: run one family per call (sources are per family)")
+    sources, src_path = _sources(args.sources, args.seed, tasks[0])
     print(f"sources: {len(sources)} demos from {src_path}; {args.attempts} attempts per task; cpu count {os.cpu_count()}")
     rows = [bench_task(t, sources, args.attempts, args.seed) for t in tasks]
     hdr = f"{'task':<11} {'success %':>9} {'MimicGen %':>10} {'s/attempt':>9} {'real MG s/att':>13} {'steps/s':>8} {'overhead':>8}"
