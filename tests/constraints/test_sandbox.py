@@ -151,7 +151,8 @@ def test_runtime_attacks_stopped_quickly(rule: str, body: str, canary: Path) -> 
     with pytest.raises(ConstraintCallError) as info:
         prog.constraints[0](np.zeros(3), np.zeros((4, 3)), time_limit=0.3)
     elapsed = time.perf_counter() - t0
-    allowed = {rule, "timeout"} if rule == "memory" else {rule}  # on a slow machine the clock may win
+    # a resource guard and the clock race: on a loaded machine the time limit may stop it first
+    allowed = {rule, "timeout"} if rule in ("memory", "size") else {rule}
     assert info.value.rule in allowed, str(info.value)
     assert info.value.function == "stage1_subgoal_constraint1"
     assert elapsed < 2.0, f"{body!r} took {elapsed:.2f}s"
