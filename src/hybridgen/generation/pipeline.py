@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..config import GenerationConfig
 from ..dataset.hdf5 import DatasetWriter, load_sources
-from ..errors import ConfigError, GenerationError
+from ..errors import ConfigError, GenerationError, TaskError
 from ..tasks import get_task
 from .generate import GenStats, generate
 from .replan import KeypointSpec, ReplanContext
@@ -69,7 +69,7 @@ def _known(name: str) -> bool:
     try:
         get_task(name)
         return True
-    except Exception:  # noqa: BLE001 - TaskError: not registered
+    except TaskError:
         return False
 
 

@@ -8,7 +8,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..dataset.record import Episode, Recorder
-from ..errors import SourceError, TaskError
+from ..errors import SimError, SourceError, TaskError
 from ..sim.env import SimEnv
 from .expert import Phase, Style, run_phases
 from .assembly_expert import three_piece_phases
@@ -72,11 +72,7 @@ def collect(
         stats.attempts += 1
         try:
             ep = collect_one(env, seed * 100003 + k, cameras=cameras, settle=int(np.random.default_rng(k).integers(3, 10)))
-        except Exception as exc:  # noqa: BLE001 - simulator instabilities are counted, not fatal
-            from ..errors import SimError
-
-            if not isinstance(exc, SimError):
-                raise
+        except SimError:  # simulator instabilities are counted, not fatal
             stats.sim_errors += 1
             continue
         if ep.success:
