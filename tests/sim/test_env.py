@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hybridgen import geometry as G
-from hybridgen.sim import SimState, make_env
+from hybridgen.sim import make_env
 
 pytestmark = pytest.mark.sim
 
