@@ -145,12 +145,17 @@ def write_dataset(path: str | os.PathLike, episodes: list[Episode], env_args: di
     writer.close()
 
 
-def count_demos(path: str | os.PathLike) -> int:
+def open_dataset(path: str | os.PathLike) -> h5py.File:
+    """Open an HDF5 file read-only, or raise DatasetError naming it."""
     try:
-        with h5py.File(path, "r") as f:
-            return len(f["data"].keys()) if "data" in f else 0
+        return h5py.File(path, "r")
     except OSError as exc:
         raise DatasetError(f"{path}: not a readable HDF5 file ({exc})") from None
+
+
+def count_demos(path: str | os.PathLike) -> int:
+    with open_dataset(path) as f:
+        return len(f["data"].keys()) if "data" in f else 0
 
 
 def demo_names(f: h5py.File) -> list[str]:

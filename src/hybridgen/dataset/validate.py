@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 
 from ..errors import DatasetError
-from .hdf5 import REQUIRED_DATAGEN_KEYS, REQUIRED_DEMO_KEYS, REQUIRED_OBS_KEYS, _attr_str, demo_names
+from .hdf5 import REQUIRED_DATAGEN_KEYS, REQUIRED_DEMO_KEYS, REQUIRED_OBS_KEYS, _attr_str, demo_names, open_dataset
 
 _OBS_DIMS = {"robot0_eef_pos": 3, "robot0_eef_quat": 4, "robot0_gripper_qpos": 2}
 
@@ -51,11 +51,7 @@ def _fail(path, where: str, problem: str) -> None:
 
 def validate(path: str | os.PathLike, require_datagen: bool = True) -> Summary:
     """Raise :class:`DatasetError` naming demo, key and problem; else return a summary."""
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise DatasetError(f"{path}: not a readable HDF5 file ({exc})") from None
-    with f:
+    with open_dataset(path) as f:
         if "data" not in f:
             _fail(path, "/", "missing group 'data'")
         data = f["data"]

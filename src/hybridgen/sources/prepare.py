@@ -10,10 +10,9 @@ from __future__ import annotations
 import json
 import os
 
-import h5py
 import numpy as np
 
-from ..dataset.hdf5 import DatasetWriter, _attr_str, demo_names
+from ..dataset.hdf5 import DatasetWriter, _attr_str, demo_names, open_dataset
 from ..dataset.record import Episode
 from ..errors import DatasetError
 from ..sim.env import SimEnv
@@ -58,11 +57,7 @@ def prepare(src: str | os.PathLike, out: str | os.PathLike, env: SimEnv) -> int:
     """Write ``out`` with every demo of ``src`` plus its datagen info; returns demos written."""
     if os.path.exists(out):
         raise DatasetError(f"{out} already exists; choose another --out")
-    try:
-        f = h5py.File(src, "r")
-    except OSError as exc:
-        raise DatasetError(f"{src}: not a readable HDF5 file ({exc})") from None
-    with f:
+    with open_dataset(src) as f:
         if "data" not in f:
             raise DatasetError(f"{src}: no 'data' group (not a robomimic dataset)")
         try:
