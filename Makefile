@@ -11,9 +11,9 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-# core install: simulator + data stack (no torch)
+# demo install: simulator + data stack + the planner's analytic IK (no torch)
 $(VENV)/.core: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e .
+	$(BIN)/pip install -q -e '.[planning]'
 	touch $@
 
 # test install: every extra, so all stages are tested (torch pinned to the local CPU-capable pair)
