@@ -36,10 +36,34 @@ def square_nut_on_peg(env) -> bool:
     return bool(env._check_success())
 
 
+def _nut(env, name: str):
+    """robosuite's nut object by name: ``env.nut_id`` exists only in the single-nut envs."""
+    return next(n for n in env.nuts if n.name == name)
+
+
 @check("grasp_square_nut")
 def grasp_square_nut(env) -> bool:
-    """Both finger pads touch the nut (robosuite's grasp test)."""
-    return bool(env._check_grasp(gripper=env.robots[0].gripper["right"], object_geoms=env.nuts[env.nut_id]))
+    """Both finger pads touch the square nut (robosuite's grasp test)."""
+    return bool(env._check_grasp(gripper=env.robots[0].gripper["right"], object_geoms=_nut(env, "SquareNut")))
+
+
+@check("grasp_round_nut")
+def grasp_round_nut(env) -> bool:
+    """Both finger pads touch the round nut (robosuite's grasp test)."""
+    return bool(env._check_grasp(gripper=env.robots[0].gripper["right"], object_geoms=_nut(env, "RoundNut")))
+
+
+@check("square_nut_inserted")
+def square_nut_inserted(env) -> bool:
+    """Square nut down around its peg (robosuite's ``on_peg``), held or not: ends the carry."""
+    pos = env.sim.data.body_xpos[env.obj_body_id["SquareNut"]]
+    return bool(env.on_peg(pos, env.nut_to_id["square"]))
+
+
+@check("nuts_on_pegs")
+def nuts_on_pegs(env) -> bool:
+    """robosuite's NutAssembly test: every nut on its own peg and the gripper away from each."""
+    return bool(env.single_object_mode == 0 and env._check_success())
 
 
 def gripper_object_distance(env, body_id: int) -> float:
