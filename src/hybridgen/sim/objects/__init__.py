@@ -19,6 +19,7 @@ FACTORIES: dict[str, tuple[str, str]] = {
     "base": ("assembly", "assembly_base"),
     "piece_1": ("assembly", "piece_1"),
     "piece_2": ("assembly", "piece_2"),
+    "mug": ("mug", "mug"),
 }
 
 

@@ -101,3 +101,82 @@ class AssemblyDims:
 
 
 ASSEMBLY = AssemblyDims()
+
+
+@dataclass(frozen=True)
+class CabinetDims:
+    """A box cabinet (walls, top, back, bottom) with one drawer sliding out of its front.
+
+    Cabinet frame: origin on the table at the body centre, the drawer front faces -y and
+    the slide opens along -y (joint value = metres open, 0 closed). The handle is a bar
+    along x standing off the front panel, far enough for open fingers to straddle it.
+    """
+
+    half: tuple[float, float, float] = (0.12, 0.11, 0.075)  # outer half sizes (x, y, z)
+    wall: float = 0.01
+    slide_range: float = 0.2
+    slide_damping: float = 4.0
+    slide_friction: float = 0.8  # frictionloss (N): the drawer stays where it is left
+    clearance: float = 0.004  # gap between drawer and cabinet walls
+    tray_wall: float = 0.006
+    tray_floor_z: float = 0.014  # underside of the tray floor above the table
+    tray_floor: float = 0.008
+    tray_wall_h: float = 0.075  # tray side walls above the floor top
+    panel: float = 0.012  # front panel thickness
+    handle_standoff: float = 0.05  # panel face to bar axis
+    handle_radius: float = 0.007
+    handle_half_len: float = 0.045
+    handle_z: float = 0.085  # bar height above the table
+
+    @property
+    def tray_half(self) -> tuple[float, float]:
+        """Outer half sizes (x, y) of the tray box behind the front panel."""
+        return (self.half[0] - self.wall - self.clearance, self.half[1] - self.wall / 2 - self.clearance / 2)
+
+    @property
+    def tray_centre_y(self) -> float:
+        """Tray centre (closed) in the cabinet frame: flush with the front, short of the back wall."""
+        return -self.half[1] + self.tray_half[1]
+
+    @property
+    def interior_half(self) -> tuple[float, float, float]:
+        """Half sizes of the open box inside the tray (x, y, z from the floor top to the wall top)."""
+        tx, ty = self.tray_half
+        return (tx - self.tray_wall, ty - self.tray_wall, self.tray_wall_h / 2)
+
+    @property
+    def floor_top(self) -> float:
+        return self.tray_floor_z + self.tray_floor
+
+    @property
+    def top_underside(self) -> float:
+        return 2 * self.half[2] - self.wall
+
+
+CABINET = CabinetDims()
+
+
+@dataclass(frozen=True)
+class MugDims:
+    """Open cup (ring of wall boxes on a disc bottom) with a C handle along body +x.
+
+    The body origin is the centre of the bottom face, so the mug rests at z = 0; its
+    outer diameter leaves the Panda's open fingers about 1 cm each side for a body grasp.
+    """
+
+    outer: float = 0.028  # outer radius of the wall
+    wall: float = 0.005
+    height: float = 0.07
+    bottom: float = 0.006  # bottom disc thickness
+    segments: int = 16
+    handle_radius: float = 0.0045  # capsule radius of the handle
+    handle_reach: float = 0.024  # how far the handle's outer bar stands off the wall
+    handle_low: float = 0.018  # handle attachment heights on the wall
+    handle_high: float = 0.056
+
+    @property
+    def inner(self) -> float:
+        return self.outer - self.wall
+
+
+MUG = MugDims()
