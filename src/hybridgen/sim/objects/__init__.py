@@ -19,6 +19,8 @@ FACTORIES: dict[str, tuple[str, str]] = {
     "base": ("assembly", "assembly_base"),
     "piece_1": ("assembly", "piece_1"),
     "piece_2": ("assembly", "piece_2"),
+    "cabinet": ("cabinet", "cabinet"),
+    "drawer": ("cabinet", "cabinet"),
     "mug": ("mug", "mug"),
 }
 

@@ -115,7 +115,7 @@ class CabinetDims:
     half: tuple[float, float, float] = (0.12, 0.11, 0.075)  # outer half sizes (x, y, z)
     wall: float = 0.01
     slide_range: float = 0.2
-    slide_damping: float = 4.0
+    slide_damping: float = 15.0
     slide_friction: float = 0.8  # frictionloss (N): the drawer stays where it is left
     clearance: float = 0.004  # gap between drawer and cabinet walls
     tray_wall: float = 0.006
