@@ -109,7 +109,7 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> d
     rows["d_mimicgen"] = run_cell(env, sources, base, attempts, seed)
     for name, opts in VARIANTS.items():
         ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
-        s1cfg = replace(base, transform="grasp_relative", **opts)
+        s1cfg = replace(base, transform="grasp_relative", select_src_per_subtask=True, **opts)
         s1 = run_cell(env, sources, s1cfg, 6 * stage1, seed + 1000, ctx, stop_after=stage1)
         s1_sources = [SourceDemo.from_episode(e, f"demo_{i}") for i, e in enumerate(s1["episodes"])] or sources
         s2cfg = replace(s1cfg, replan="none")

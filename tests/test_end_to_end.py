@@ -42,6 +42,8 @@ def test_generate_three_successes_then_replay(source_file, tmp_path):
         g = f["data/demo_0"]
         states, actions, xml = g["states"][()], g["actions"][()], g.attrs["model_file"]
         assert list(g["src_demo_inds"][()]) and max(g["src_demo_inds"][()]) <= 1
+        for name in f["data"]:  # MimicGen's default: one source for the whole episode
+            assert len(set(f["data"][name]["src_demo_inds"][()].tolist())) == 1
     env.set_state(SimState(flat=states[0], model_xml=str(xml)))
     ok = False
     for a in actions:

@@ -19,6 +19,9 @@ class GenerationConfig:
     HybridGen's Eq. 4, used for subtasks that hold an object); ``selection``: ``grt`` picks
     sources by relative grasp pose; ``replan``: what happens to R-labelled poses (stage 1:
     ``planner``; ablation b: ``linear``; stage 2 and MimicGen: ``none``, poses kept).
+    ``select_src_per_subtask``: MimicGen's default (False) picks one source at the first
+    subtask and keeps it for the episode, so the grasp and the placement come from the same
+    demo; HybridGen's grasp-relative transform frees every subtask to pick its own (True).
     """
 
     task: str = "square_d0"
@@ -33,6 +36,7 @@ class GenerationConfig:
     max_sim_retries: int = 5
     transform: str = "object_centric"
     replan: str = "none"
+    select_src_per_subtask: bool = False
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTION_STRATEGIES:

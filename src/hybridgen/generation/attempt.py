@@ -57,9 +57,9 @@ def _labels(src: SourceDemo) -> np.ndarray:
 
 def choose_segment(
     env: SimEnv, sources: list[SourceDemo], segments: list[list[tuple[int, int]]], k: int, cfg: GenerationConfig,
-    rng: np.random.Generator,
+    rng: np.random.Generator, source: int | None = None,
 ) -> Segment:
-    """Select a source for subtask ``k`` and transform its segment to the scene now."""
+    """Select a source for subtask ``k`` (or keep ``source``) and transform its segment to the scene now."""
     sub = env.task.subtasks[k]
     held = env.task.grasped.get(sub.object_ref)
     ref_now = env.object_pose(sub.object_ref)
@@ -73,7 +73,7 @@ def choose_segment(
     else:
         cands = [sources[i].object_poses[sub.object_ref][s] for i, s in enumerate(starts)]
         current = ref_now
-    i = select_source(cfg.selection, rng, cands, current, cfg.top_k)
+    i = select_source(cfg.selection, rng, cands, current, cfg.top_k) if source is None else source
     s, e = segments[i][k]
     src = sources[i]
     if cfg.transform == "grasp_relative" and held:
@@ -148,7 +148,8 @@ def run_attempt(
     failed: int | None = None
     sub_steps: list[int] = []
     for k, sub in enumerate(env.task.subtasks):
-        seg = choose_segment(env, sources, segments, k, cfg, rng)
+        keep = inds[0] if inds and not cfg.select_src_per_subtask else None
+        seg = choose_segment(env, sources, segments, k, cfg, rng, source=keep)
         inds.append(seg.source)
         before = len(rec.episode)
         last_target = execute_segment(env, seg, cfg, track, last_target, last_grip, ctx, seed + k)

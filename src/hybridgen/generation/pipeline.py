@@ -154,7 +154,7 @@ def run_pipeline(cfg: RunConfig) -> dict:
     else:
         analyze_sources(cfg, src)
         ctx = keypoint_context(cfg, run_dir, src)
-        hyb = replace(base, transform="grasp_relative", selection=cfg.selection)
+        hyb = replace(base, transform="grasp_relative", selection=cfg.selection, select_src_per_subtask=True)
         s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
         st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
         summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}
