@@ -176,3 +176,58 @@ def piece_2_on_piece_1(env) -> bool:
 def three_piece_assembled(env) -> bool:
     """Both insertions hold at once: piece_1 in the socket and piece_2 on piece_1's peg."""
     return piece_1_in_base(env) and piece_2_on_piece_1(env)
+
+
+# ---------------------------------------------------------------------------------------------
+# Hammer / Mug Cleanup: the cabinet object is named "drawer"; its tray slides on joint "slide".
+DRAWER_OPEN = 0.12  # m pulled out: the open interior then takes a hammer head or a mug
+DRAWER_CLOSED = 0.01
+
+
+@check("drawer_open")
+def drawer_open(env) -> bool:
+    """The drawer is pulled out at least DRAWER_OPEN."""
+    from .objects.cabinet import drawer_opening
+
+    return drawer_opening(env) >= DRAWER_OPEN
+
+
+def _points_in_drawer(env, points) -> bool:
+    from .objects.cabinet import in_interior
+
+    return all(in_interior(env, p) for p in points)
+
+
+def _closed_with(env, points) -> bool:
+    from .objects.cabinet import drawer_opening
+
+    return bool(drawer_opening(env) <= DRAWER_CLOSED and _points_in_drawer(env, points))
+
+
+def hammer_points(env) -> list[np.ndarray]:
+    """Handle end, handle centre and head centre of the hammer (world)."""
+    from .objects.dims import HAMMER
+
+    pos, rot = _body_pose(env, "hammer")
+    return [pos + rot[:, 0] * dx for dx in (-HAMMER.handle_length / 2, 0.0, HAMMER.head_x)]
+
+
+def mug_points(env) -> list[np.ndarray]:
+    """Bottom centre, rim centre and handle bar of the mug (world)."""
+    return [_body_pose(env, "mug")[0], env.site_pos("mug", "rim"), env.site_pos("mug", "handle")]
+
+
+for _obj in ("hammer", "mug"):
+    _register_grasp(_obj)
+
+
+@check("hammer_in_closed_drawer")
+def hammer_in_closed_drawer(env) -> bool:
+    """Drawer closed (within 1 cm) with the whole hammer inside its interior box."""
+    return _closed_with(env, hammer_points(env))
+
+
+@check("mug_in_closed_drawer")
+def mug_in_closed_drawer(env) -> bool:
+    """Drawer closed (within 1 cm) with the whole mug inside its interior box."""
+    return _closed_with(env, mug_points(env))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..errors import TaskError
 from .spec import TaskSpec
 from .assembly import THREE_PIECE_TASKS
+from .cleanup import HAMMER_CLEANUP_TASKS, MUG_CLEANUP_TASKS
 from .fine import COFFEE_TASKS, THREADING_TASKS
 from .nut_assembly import NUT_ASSEMBLY_TASKS
 from .square import SQUARE_TASKS
@@ -31,5 +32,5 @@ def all_tasks() -> list[TaskSpec]:
     return [_TASKS[k] for k in sorted(_TASKS)]
 
 
-for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS, *THREE_PIECE_TASKS, *NUT_ASSEMBLY_TASKS):
+for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS, *THREE_PIECE_TASKS, *NUT_ASSEMBLY_TASKS, *HAMMER_CLEANUP_TASKS, *MUG_CLEANUP_TASKS):
     register(_spec)

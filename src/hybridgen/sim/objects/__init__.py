@@ -21,6 +21,7 @@ FACTORIES: dict[str, tuple[str, str]] = {
     "piece_2": ("assembly", "piece_2"),
     "cabinet": ("cabinet", "cabinet"),
     "drawer": ("cabinet", "cabinet"),
+    "hammer": ("hammer", "hammer"),
     "mug": ("mug", "mug"),
 }
 

@@ -43,7 +43,7 @@ def _tray() -> str:
     wh = d.tray_wall_h / 2
     hx, hy, hz = d.half
     panel_y = -ty - d.panel / 2
-    panel_lo, panel_hi = d.tray_floor_z - 0.002, 2 * hz - 0.002
+    panel_lo, panel_hi = d.tray_floor_z - 0.002, 2 * hz - 0.004
     bar_y = -ty - d.panel - d.handle_standoff
     a, b = d.handle_half_len, d.handle_radius
     parts = [

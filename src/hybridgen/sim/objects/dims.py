@@ -48,6 +48,9 @@ class CoffeeDims:
     lid_open: float = 1.45  # radians at reset
     lid_limit: float = 1.65
     housing_half: tuple[float, float, float] = (0.06, 0.03, 0.105)
+    # optional drip plate in front of the pedestal (CoffeePreparation's mug area)
+    mug_plate_half: tuple[float, float, float] = (0.05, 0.06, 0.003)
+    mug_area_y: float = 0.11  # plate centre: a mug's handle clears the pedestal at any yaw
 
     @property
     def floor_z(self) -> float:
@@ -109,10 +112,12 @@ class CabinetDims:
 
     Cabinet frame: origin on the table at the body centre, the drawer front faces -y and
     the slide opens along -y (joint value = metres open, 0 closed). The handle is a bar
-    along x standing off the front panel, far enough for open fingers to straddle it.
+    along x standing off the top of the front panel: closed fingers pointing down fit
+    between bar and panel (hook and pull) or in front of it (push), with the hand above
+    the cabinet top. Tray walls are low so the Panda's wide hand clears them when placing.
     """
 
-    half: tuple[float, float, float] = (0.12, 0.11, 0.075)  # outer half sizes (x, y, z)
+    half: tuple[float, float, float] = (0.12, 0.11, 0.06)  # outer half sizes (x, y, z)
     wall: float = 0.01
     slide_range: float = 0.2
     slide_damping: float = 15.0
@@ -121,12 +126,12 @@ class CabinetDims:
     tray_wall: float = 0.006
     tray_floor_z: float = 0.014  # underside of the tray floor above the table
     tray_floor: float = 0.008
-    tray_wall_h: float = 0.075  # tray side walls above the floor top
+    tray_wall_h: float = 0.05  # tray walls above the floor top
     panel: float = 0.012  # front panel thickness
     handle_standoff: float = 0.05  # panel face to bar axis
     handle_radius: float = 0.007
-    handle_half_len: float = 0.045
-    handle_z: float = 0.085  # bar height above the table
+    handle_half_len: float = 0.06
+    handle_z: float = 0.105  # bar height above the table
 
     @property
     def tray_half(self) -> tuple[float, float]:
@@ -139,18 +144,18 @@ class CabinetDims:
         return -self.half[1] + self.tray_half[1]
 
     @property
-    def interior_half(self) -> tuple[float, float, float]:
-        """Half sizes of the open box inside the tray (x, y, z from the floor top to the wall top)."""
-        tx, ty = self.tray_half
-        return (tx - self.tray_wall, ty - self.tray_wall, self.tray_wall_h / 2)
-
-    @property
     def floor_top(self) -> float:
         return self.tray_floor_z + self.tray_floor
 
     @property
     def top_underside(self) -> float:
         return 2 * self.half[2] - self.wall
+
+    @property
+    def interior_half(self) -> tuple[float, float, float]:
+        """Half sizes of the drawer's inside: within the tray walls, from its floor up to the cabinet top."""
+        tx, ty = self.tray_half
+        return (tx - self.tray_wall, ty - self.tray_wall, (self.top_underside - self.floor_top) / 2)
 
 
 CABINET = CabinetDims()
@@ -180,3 +185,26 @@ class MugDims:
 
 
 MUG = MugDims()
+
+
+@dataclass(frozen=True)
+class HammerDims:
+    """robosuite's HammerObject at fixed size, laid flat: handle along body +x (head at +x end).
+
+    The body origin is the handle centre; the head (half size ``head_half``) is what rests on
+    the table, so the handle floats ``head_half - handle_half`` above it.
+    """
+
+    handle_half: float = 0.011  # half thickness of the square handle
+    handle_length: float = 0.08
+    head_half: float = 0.013
+    handle_density: float = 150.0
+    handle_friction: float = 2.0
+
+    @property
+    def head_x(self) -> float:
+        """Head centre along body x."""
+        return self.handle_length / 2 + self.head_half
+
+
+HAMMER = HammerDims()
