@@ -61,7 +61,7 @@ def choose_segment(
 ) -> Segment:
     """Select a source for subtask ``k`` (or keep ``source``) and transform its segment to the scene now."""
     sub = env.task.subtasks[k]
-    held = env.task.grasped.get(sub.object_ref)
+    held = env.task.held_in(k)
     ref_now = env.object_pose(sub.object_ref)
     starts = [segments[i][k][0] for i in range(len(sources))]
     if cfg.selection == "nearest_robot":

@@ -171,7 +171,7 @@ def source_segments(
         mujoco.mj_forward(m, d)
         start = home.copy() if a == 0 else G.transform_relative(demo.eef_pose[a], src_frame, new_frame)
         goal = G.transform_relative(demo.target_pose[b], src_frame, new_frame)
-        held_obj = (task.grasped or {}).get(ref)  # the object carried in this subtask, if any
+        held_obj = task.held_in(k)  # the object carried in this subtask, if any
         held = bool(grasp[a]) and held_obj is not None
         note = ""
         if a != 0:  # put the arm at start

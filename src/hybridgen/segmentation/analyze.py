@@ -40,6 +40,7 @@ class TaskObjects:
 def task_objects(task) -> TaskObjects:  # noqa: ANN001 - hybridgen.tasks.TaskSpec
     """From the task spec: ``grasped`` maps a subtask's target object to the object held."""
     pairs = [(held, target) for target, held in task.grasped.items()]
+    pairs += [(s.held, s.object_ref) for s in task.subtasks if s.held and (s.held, s.object_ref) not in pairs]
     graspable = list(task.movable) or [h for h, _ in pairs]
     return TaskObjects(task.family, pairs, graspable)
 

@@ -143,6 +143,37 @@ def coffee_pod_inserted_lid_closed(env) -> bool:
     return bool(pod_in_holder(env) and lid_angle(env) < np.deg2rad(15))
 
 
+# Coffee Preparation: mug on the machine's mug area, pod from the drawer into the holder.
+POD_DRAWER_OPEN = 0.15  # m pulled out: the pod in the tray's middle is then clear of the cabinet
+
+
+@check("mug_on_machine")
+def mug_on_machine(env) -> bool:
+    """Mug upright, let go of, its bottom on the machine's drip plate and centred on it."""
+    pos, rot = _body_pose(env, "mug")
+    _, mrot = _body_pose(env, "coffee_machine")
+    rel = mrot.T @ (pos - env.site_pos("coffee_machine", "mug_area"))
+    upright = float(rot[:, 2] @ mrot[:, 2]) > np.cos(np.deg2rad(15))
+    return bool(upright and np.hypot(rel[0], rel[1]) < 0.025 and -0.003 < rel[2] < 0.006 and not env.grasping("mug"))
+
+
+@check("drawer_open_for_pod")
+def drawer_open_for_pod(env) -> bool:
+    """The drawer is pulled out far enough to take the pod from above."""
+    from .objects.cabinet import drawer_opening
+
+    return drawer_opening(env) >= POD_DRAWER_OPEN
+
+
+@check("coffee_prepared")
+def coffee_prepared(env) -> bool:
+    """Mug on the mug area, pod seated in the holder and the lid closed below 15 degrees."""
+    return bool(mug_on_machine(env) and coffee_pod_inserted_lid_closed(env))
+
+
+_register_grasp("mug")
+
+
 for _obj in ("piece_1", "piece_2"):
     _register_grasp(_obj)
 

@@ -165,7 +165,8 @@ class SimEnv:
         self._obs = self.env._get_observations(force_update=True)
 
     def _separated(self, movable: dict, fixtures: dict) -> bool:
-        pts = [np.array(v[:2]) for v in list(movable.values()) + list(fixtures.values())]
+        on_table = [v for n, v in movable.items() if self.task.movable[n].relative_to is None]
+        pts = [np.array(v[:2]) for v in on_table + list(fixtures.values())]
         for i in range(len(pts)):
             for j in range(i + 1, len(pts)):
                 if np.linalg.norm(pts[i] - pts[j]) < self.task.min_separation:
@@ -187,8 +188,13 @@ class SimEnv:
 
     def _place_movable(self, placements: dict) -> None:
         data = self.env.sim.data
+        placed_qpos = getattr(self.env, "placed_qpos", None)  # HybridTable: also relative placements
         for name, (x, y, rot) in placements.items():
             joint = self._free_joint(name)
+            if placed_qpos is not None:
+                data.set_joint_qpos(joint, placed_qpos(name, x, y, rot))
+                data.set_joint_qvel(joint, np.zeros(6))
+                continue
             qpos = data.get_joint_qpos(joint).copy()
             qpos[:2] = self._table_xy() + [x, y]
             qpos[3:7] = _quat_z(rot)

@@ -10,6 +10,7 @@ them before reset). robosuite's metaclass registers the class on import, so
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
@@ -27,6 +28,11 @@ ENV_NAME = "HybridTable"
 
 def _quat_z(theta: float) -> np.ndarray:
     return np.array([np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2)])
+
+
+def _rot_z(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class HybridTable(ManipulationEnv):
@@ -66,7 +72,7 @@ class HybridTable(ManipulationEnv):
         arena.set_origin([0, 0, 0])
         self.objects = {}
         for name in self.task.objects:
-            obj = build_object(name)
+            obj = build_object(self.task.models.get(name, name), name)
             if name in self.task.fixtures:
                 x, y, rot = _start_pose(self.task.fixtures[name])
                 obj.get_obj().set("pos", f"{x + self.table_offset[0]:.4f} {y + self.table_offset[1]:.4f} {self.table_offset[2] + obj.info.rest_z:.6g}")
@@ -84,17 +90,27 @@ class HybridTable(ManipulationEnv):
         self.obj_body_id = {n: self.sim.model.body_name2id(b) for n, b in self.task.objects.items()}
 
     def _reset_internal(self):
-        """Movable objects at a draw from their ranges (SimEnv re-places them), joints at start."""
+        """Joints at start, movable objects at a draw from their ranges (SimEnv re-places them)."""
         super()._reset_internal()
-        for name, place in self.task.movable.items():
-            obj = self.objects[name]
-            x, y, rot = place.sample(self.rng)
-            pos = self.table_offset + [x, y, obj.info.rest_z]
-            self.sim.data.set_joint_qpos(obj.joints[0], np.concatenate([pos, _quat_z(rot)]))
         for obj in self.objects.values():
             for joint, value in obj.info.init_qpos.items():
                 self.sim.data.set_joint_qpos(obj.joint_name(joint), value)
                 self.sim.data.set_joint_qvel(obj.joint_name(joint), 0.0)
+        self.sim.forward()  # sites of relative placements (a drawer's floor) at their start pose
+        for name, place in self.task.movable.items():
+            self.sim.data.set_joint_qpos(self.objects[name].joints[0], self.placed_qpos(name, *place.sample(self.rng)))
+
+    def placed_qpos(self, name: str, x: float, y: float, rot: float) -> np.ndarray:
+        """Free-joint qpos of movable ``name`` resting at (x, y, yaw) of its placement's frame."""
+        place, rest = self.task.movable[name], self.objects[name].info.rest_z
+        if place.relative_to is None:
+            return np.concatenate([self.table_offset + [x, y, rest], _quat_z(rot)])
+        ref, site = place.relative_to.split(":")
+        sid = self.sim.model.site_name2id(self.objects[ref].naming_prefix + site)
+        frame = np.array(self.sim.data.site_xmat[sid]).reshape(3, 3)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, (frame @ _rot_z(rot)).flatten())
+        return np.concatenate([self.sim.data.site_xpos[sid] + frame @ [x, y, rest], quat])
 
     # ----------------------------------------------------------------- observations
     def _setup_observables(self):

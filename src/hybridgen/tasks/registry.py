@@ -6,6 +6,7 @@ from ..errors import TaskError
 from .spec import TaskSpec
 from .assembly import THREE_PIECE_TASKS
 from .cleanup import HAMMER_CLEANUP_TASKS, MUG_CLEANUP_TASKS
+from .coffee_prep import COFFEE_PREP_TASKS
 from .fine import COFFEE_TASKS, THREADING_TASKS
 from .nut_assembly import NUT_ASSEMBLY_TASKS
 from .square import SQUARE_TASKS
@@ -32,5 +33,6 @@ def all_tasks() -> list[TaskSpec]:
     return [_TASKS[k] for k in sorted(_TASKS)]
 
 
-for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS, *THREE_PIECE_TASKS, *NUT_ASSEMBLY_TASKS, *HAMMER_CLEANUP_TASKS, *MUG_CLEANUP_TASKS):
+for _spec in (*SQUARE_TASKS, *THREADING_TASKS, *COFFEE_TASKS, *THREE_PIECE_TASKS, *NUT_ASSEMBLY_TASKS, *HAMMER_CLEANUP_TASKS, *MUG_CLEANUP_TASKS,
+              *COFFEE_PREP_TASKS):
     register(_spec)

@@ -15,11 +15,17 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Placement:
-    """Uniform placement range relative to the table centre (metres, radians about z)."""
+    """Uniform placement range relative to the table centre (metres, radians about z).
+
+    With ``relative_to="object:site"`` the range is in that site's frame instead and the
+    object rests on the site (e.g. a pod on a drawer's floor); the site should belong to a
+    fixture, whose pose is set before movable objects are placed.
+    """
 
     x: tuple[float, float]
     y: tuple[float, float]
     rot: tuple[float, float] = (0.0, 0.0)
+    relative_to: str | None = None
 
     def sample(self, rng: np.random.Generator) -> tuple[float, float, float]:
         return (
@@ -46,6 +52,7 @@ class Subtask:
     term_signal: str | None
     term_offset_range: tuple[int, int] = (0, 0)
     description: str = ""
+    held: str | None = None  # object carried in this subtask, where TaskSpec.grasped cannot say (shared refs)
 
 
 @dataclass(frozen=True)
@@ -66,10 +73,16 @@ class TaskSpec:
     min_separation: float = 0.0  # minimum xy distance between movable objects and fixtures (m)
     horizon: int = 600
     env_kwargs: dict = field(default_factory=dict)
+    models: dict[str, str] = field(default_factory=dict)  # logical name -> object model, where they differ
 
     @property
     def object_names(self) -> tuple[str, ...]:
         return tuple(self.objects)
+
+    def held_in(self, k: int) -> str | None:
+        """The object carried during subtask ``k`` (None: nothing)."""
+        sub = self.subtasks[k]
+        return sub.held or self.grasped.get(sub.object_ref)
 
     def summary(self) -> str:
         """Human-readable one-block description (used by ``hybridgen tasks``)."""
@@ -81,6 +94,8 @@ class TaskSpec:
                 rng = "fixed (model default)"
             else:
                 rng = f"x {_fmt(place.x)}  y {_fmt(place.y)}  rot {_fmt(place.rot)}"
+                if place.relative_to:
+                    rng += f"  in {place.relative_to}"
                 if place.fixed:
                     rng = "fixed " + rng
             lines.append(f"    {name:<14} body {body:<16} {kind:<8} {rng}")

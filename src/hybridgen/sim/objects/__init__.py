@@ -16,6 +16,7 @@ FACTORIES: dict[str, tuple[str, str]] = {
     "tripod": ("fine", "tripod"),
     "coffee_machine": ("fine", "coffee_machine"),
     "coffee_pod": ("fine", "coffee_pod"),
+    "coffee_machine_mug_area": ("fine", "coffee_machine_mug_area"),
     "base": ("assembly", "assembly_base"),
     "piece_1": ("assembly", "piece_1"),
     "piece_2": ("assembly", "piece_2"),

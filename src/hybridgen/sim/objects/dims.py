@@ -62,6 +62,11 @@ class CoffeeDims:
         return self.floor_z + self.holder_depth
 
     @property
+    def mug_area_z(self) -> float:
+        """Top of the drip plate above the table (where a placed mug's bottom rests)."""
+        return 2 * self.mug_plate_half[2]
+
+    @property
     def hinge(self) -> tuple[float, float, float]:
         """Hinge axis point in the machine frame (axis along body x)."""
         return (0.0, -(self.holder_inner + self.holder_wall), self.rim_z + 0.004)

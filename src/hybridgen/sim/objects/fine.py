@@ -53,10 +53,11 @@ def tripod(name: str = "tripod") -> ProceduralObject:
     return ProceduralObject(name, xml, ObjectInfo(rest_z=0.0), free=False, top=h + d.ring_inner + d.ring_tube, radius=d.foot_radius)
 
 
-def coffee_machine(name: str = "coffee_machine") -> ProceduralObject:
+def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> ProceduralObject:
     """Pedestal, cup-shaped pod holder (16 wall boxes) and a lid on a hinge (``lid_hinge``).
 
     The hinge has friction so the lid stays where it is pushed, as a real stiff lid does.
+    ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout.
     """
     d = COFFEE
     ph = d.pedestal_half
@@ -78,6 +79,8 @@ def coffee_machine(name: str = "coffee_machine") -> ProceduralObject:
     hinge = d.hinge
     parts.append(geom("box", "housing", pos=(0, hinge[1] - 0.045 - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
     parts.append(site("holder", (0, 0, d.floor_z)))
+    if mug_area:
+        parts += _mug_area()
     lh = d.lid_half
     lid = (
         f'<body name="lid" pos="{hinge[0]} {hinge[1]} {hinge[2]}">'
@@ -89,6 +92,23 @@ def coffee_machine(name: str = "coffee_machine") -> ProceduralObject:
     xml = "".join(parts) + lid
     info = ObjectInfo(rest_z=0.0, init_qpos={"lid_hinge": d.lid_open})
     return ProceduralObject(name, xml, info, free=False, top=2 * hs[2], radius=0.08)
+
+
+def _mug_area() -> list[str]:
+    """Drip plate on the table in front of the pedestal, and a spout above it (visual only)."""
+    d = COFFEE
+    mp = d.mug_plate_half
+    spout = (0, d.pedestal_half[1] + 0.008, 2 * d.pedestal_half[2] - 0.008)
+    return [
+        geom("box", "mug_plate", pos=(0, d.mug_area_y, mp[2]), size=mp, rgba=_STEEL),
+        geom("box", "spout", pos=spout, size=(0.008, 0.008, 0.008), rgba=_DARK, contype="0", conaffinity="0"),
+        site("mug_area", (0, d.mug_area_y, d.mug_area_z)),
+    ]
+
+
+def coffee_machine_mug_area(name: str = "coffee_machine") -> ProceduralObject:
+    """The coffee machine with a mug area in front (CoffeePreparation)."""
+    return coffee_machine(name, mug_area=True)
 
 
 def coffee_pod(name: str = "coffee_pod") -> ProceduralObject:
