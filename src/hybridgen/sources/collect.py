@@ -12,6 +12,7 @@ from ..errors import SimError, SourceError, TaskError
 from ..sim.env import SimEnv
 from .expert import Phase, Style, run_phases
 from .assembly_expert import three_piece_phases
+from .cleanup_expert import hammer_cleanup_phases, mug_cleanup_phases
 from .fine_expert import coffee_phases, threading_phases
 from .square_expert import square_phases
 
@@ -21,6 +22,8 @@ EXPERTS: dict[str, PhaseScript] = {
     "threading": threading_phases,
     "coffee": coffee_phases,
     "three_piece_assembly": three_piece_phases,
+    "hammer_cleanup": hammer_cleanup_phases,
+    "mug_cleanup": mug_cleanup_phases,
 }
 
 

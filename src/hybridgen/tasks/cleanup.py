@@ -14,6 +14,11 @@ from .spec import Placement, Subtask, TaskSpec
 
 PI = np.pi
 ENV = "HybridTable"
+# A 0.6 m deep table puts the robot base 0.46 m behind the table centre (0.56 m with the
+# default 0.8 m): with the default, a Panda pointing down cannot reach the table top past
+# x = +0.12 (shoulder limit, elbow straight; measured), yet the hammer lies at x 0.10-0.18
+# and the drawer handle is worked at x 0.2. MimicGen's own scenes sit as near the robot.
+TABLE = (0.6, 0.8, 0.05)
 
 
 def _cleanup(name: str, family: str, obj: str, body: str, what: str, obj_place: Placement, drawer: Placement) -> TaskSpec:
@@ -36,7 +41,7 @@ def _cleanup(name: str, family: str, obj: str, body: str, what: str, obj_place: 
         grasped={"drawer": obj},
         min_separation=0.3,
         horizon=900,
-        env_kwargs={"task_name": name},
+        env_kwargs={"task_name": name, "table_full_size": TABLE},
     )
 
 

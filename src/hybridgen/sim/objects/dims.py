@@ -122,7 +122,7 @@ class CabinetDims:
     the cabinet top. Tray walls are low so the Panda's wide hand clears them when placing.
     """
 
-    half: tuple[float, float, float] = (0.12, 0.11, 0.06)  # outer half sizes (x, y, z)
+    half: tuple[float, float, float] = (0.12, 0.10, 0.06)  # outer half sizes (x, y, z)
     wall: float = 0.01
     slide_range: float = 0.2
     slide_damping: float = 15.0
@@ -201,7 +201,7 @@ class HammerDims:
     """
 
     handle_half: float = 0.011  # half thickness of the square handle
-    handle_length: float = 0.08
+    handle_length: float = 0.065
     head_half: float = 0.013
     handle_density: float = 150.0
     handle_friction: float = 2.0
