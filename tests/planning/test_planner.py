@@ -110,3 +110,14 @@ def test_bad_input_raises():
         PlannerConfig(w_path=-1)
     with pytest.raises(PlanningError):
         PathPlanner().plan(np.eye(3), GOAL, None)
+
+
+def test_rekep_densify_follows_its_spacing_and_caps_runaway_legs():
+    from hybridgen.planning.baseline import MAX_SAMPLES_PER_LEG, densify_rekep
+
+    rot = np.stack([np.eye(3)] * 3)
+    pos, rots = densify_rekep(np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0, 0]]), rot)
+    assert len(pos) == 1 + 5 + 1 and np.allclose(pos[5], [0.1, 0, 0]) and rots.shape == (7, 3, 3)
+    # a leg far outside the search box (what SLSQP's local search once produced: 24 GB) stays bounded
+    pos, _ = densify_rekep(np.array([[0.0, 0, 0], [1e6, 0, 0]]), rot[:2])
+    assert len(pos) == 1 + MAX_SAMPLES_PER_LEG and np.allclose(pos[-1], [1e6, 0, 0])

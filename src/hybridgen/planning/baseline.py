@@ -45,6 +45,22 @@ def dls_ik_iterations(ik: PandaIK, pose: np.ndarray, q0: np.ndarray, max_iter: i
     return max_iter
 
 
+MAX_SAMPLES_PER_LEG = 100  # a guard: legs inside the search box need at most ~70 (1.4 m / 0.02 m)
+
+
+def densify_rekep(kp: np.ndarray, kr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ReKep's dense path: linear position + slerp every 0.02 m / 0.10 rad, capped per leg."""
+    ps, rs = [kp[:1]], [kr[:1]]
+    for i in range(len(kp) - 1):
+        dp = np.linalg.norm(kp[i + 1] - kp[i])
+        da = G.rotation_angle(kr[i], kr[i + 1])
+        m = min(MAX_SAMPLES_PER_LEG, max(1, int(np.ceil(max(dp / 0.02, da / 0.10)))))
+        f = np.arange(1, m + 1) / m
+        ps.append(kp[i] + f[:, None] * (kp[i + 1] - kp[i]))
+        rs.append(np.stack([G.slerp_rot(kr[i], kr[i + 1], t) for t in f]))
+    return np.concatenate(ps), np.concatenate(rs)
+
+
 class RekepStyleSolver:
     """Dual annealing over normalised (position, Euler) control poses; the same problem, ReKep's recipe."""
 
@@ -68,25 +84,16 @@ class RekepStyleSolver:
         lo, hi = ends.min(0) - 0.2, ends.max(0) + 0.2
 
         def knots(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            z = z.reshape(n, 6)
+            # SLSQP's local search can step outside the box (and to non-finite values): an
+            # unclipped z densified a single path into millions of samples (24 GB, OOM-killed)
+            z = np.clip(np.nan_to_num(z.reshape(n, 6), nan=0.0), -1.0, 1.0)
             pos = lo + (z[:, :3] + 1.0) / 2.0 * (hi - lo)
             rot = Rotation.from_euler("xyz", z[:, 3:] * np.pi).as_matrix()
             return prob.with_ends(pos, rot)  # the planner's fixed approach / retreat legs too: the same problem
 
-        def dense(kp: np.ndarray, kr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            ps, rs = [kp[:1]], [kr[:1]]
-            for i in range(len(kp) - 1):
-                dp = np.linalg.norm(kp[i + 1] - kp[i])
-                da = G.rotation_angle(kr[i], kr[i + 1])
-                m = max(1, int(np.ceil(max(dp / 0.02, da / 0.10))))
-                f = np.arange(1, m + 1) / m
-                ps.append(kp[i] + f[:, None] * (kp[i + 1] - kp[i]))
-                rs.append(np.stack([G.slerp_rot(kr[i], kr[i + 1], t) for t in f]))
-            return np.concatenate(ps), np.concatenate(rs)
-
         def cost(z: np.ndarray) -> float:
             kp, kr = knots(z)
-            pos, rots = dense(kp, kr)
+            pos, rots = densify_rekep(kp, kr)
             jc, _ = prob.collision_terms(pos, rots)
             length = np.linalg.norm(np.diff(pos, axis=0), axis=1).sum() + geodesic_angles(rots).sum()
             jp = float(np.clip(prob.constraint_values(pos, rots), 0.0, None).sum())
