@@ -14,6 +14,7 @@ from .expert import Phase, Style, run_phases
 from .assembly_expert import three_piece_phases
 from .cleanup_expert import hammer_cleanup_phases, mug_cleanup_phases
 from .fine_expert import coffee_phases, threading_phases
+from .nut_assembly_expert import nut_assembly_phases
 from .square_expert import square_phases
 
 PhaseScript = Callable[[SimEnv, np.random.Generator], Iterator[Phase]]
@@ -24,6 +25,7 @@ EXPERTS: dict[str, PhaseScript] = {
     "three_piece_assembly": three_piece_phases,
     "hammer_cleanup": hammer_cleanup_phases,
     "mug_cleanup": mug_cleanup_phases,
+    "nut_assembly": nut_assembly_phases,
 }
 
 

@@ -1,4 +1,4 @@
-"""Scripted Square expert: grasp the nut handle across its width, carry, turn, drop on peg."""
+"""Scripted nut expert (Square, NutAssembly): grasp the handle across its width, carry, turn, drop on peg."""
 
 from __future__ import annotations
 
@@ -14,9 +14,10 @@ from .expert import Phase
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def _handle_pos(env: SimEnv) -> np.ndarray:
-    e = env.env
-    site = e.nuts[e.nut_id].important_sites["handle"]
+def _handle_pos(env: SimEnv, nut: str = "square_nut") -> np.ndarray:
+    """World position of a nut's handle site (``nut``: logical name in the task spec)."""
+    body = env.task.objects[nut]
+    site = next(n for n in env.env.nuts if n.root_body == body).important_sites["handle"]
     sid = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_SITE, site)
     return np.array(env.mj_data.site_xpos[sid])
 
@@ -40,6 +41,41 @@ def _grasp_rotation(nut: np.ndarray, current: np.ndarray, max_turn: float = np.d
     return best[1]
 
 
+# Wrist (joint 7) bookkeeping for multi-pick tasks: with the hand pointing down, a yaw turn
+# of the hand by d moves joint 7 by about -1.3 d (measured); near its +-2.9 rad limit the OSC
+# can no longer turn the hand and the arm drifts.
+_WRIST_PER_YAW = -1.3
+_WRIST_SAFE = 2.4
+
+
+def _wrist_angle(env: SimEnv) -> float:
+    robot = env.env.robots[0]
+    return float(env.sim.data.qpos[robot._ref_joint_pos_indexes[-1]])
+
+
+def _wrist_penalty(wrist: float, turn: float) -> float:
+    return 10.0 if abs(wrist + _WRIST_PER_YAW * turn) > _WRIST_SAFE else 0.0
+
+
+def _yaw(rot: np.ndarray) -> float:
+    return float(np.arctan2(rot[1, 0], rot[0, 0]))
+
+
+def _wrapped(angle: float) -> float:
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def _safe_grasp_rotation(nut: np.ndarray, current: np.ndarray, wrist: float) -> np.ndarray:
+    """Of the two grasps across the handle, the smaller hand turn that keeps the wrist in range."""
+    opts = [_down_rotation(sign * nut[:3, 1]) for sign in (1.0, -1.0)]
+
+    def cost(rot: np.ndarray) -> float:
+        turn = _wrapped(_yaw(rot) - _yaw(current[:3, :3]))
+        return abs(turn) + _wrist_penalty(wrist, turn)
+
+    return min(opts, key=cost)
+
+
 def _down_rotation(finger_axis: np.ndarray) -> np.ndarray:
     x = finger_axis.copy()
     x[2] = 0.0
@@ -47,21 +83,45 @@ def _down_rotation(finger_axis: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(_DOWN, x), _DOWN], axis=1)
 
 
-def _peg_yaw_goal(nut: np.ndarray, peg: np.ndarray) -> float:
-    """Nut yaw that lines its square hole up with the peg (a multiple of pi/2 from the peg's).
+def _peg_yaw_goal(nut: np.ndarray, peg: np.ndarray, step: float = np.pi / 2, wrist: float | None = None) -> float:
+    """Nut yaw that lines its hole up with the peg (a multiple of ``step`` from the peg's).
 
-    Of the four, prefer a small turn and the handle (nut +x) pointing back toward the
+    Of the candidates, prefer a small turn and the handle (nut +x) pointing back toward the
     robot, as an operator would, which keeps the hand inside the Panda's reach.
+    ``wrist`` (joint 7 now) makes the choice careful, for tasks that go on after this nut:
+    never a handle pointing away (with the hand past the peg the arm is stretched onto its
+    elbow limit, where the OSC cannot pull back; measured), nor a turn past the wrist's range.
     """
-    nut_yaw = np.arctan2(nut[1, 0], nut[0, 0])
-    peg_yaw = np.arctan2(peg[1, 0], peg[0, 0])
-    k0 = np.round((nut_yaw - peg_yaw) / (np.pi / 2))
-    cands = [peg_yaw + (k0 + d) * np.pi / 2 for d in (-1, 0, 1)]
-    return float(min(cands, key=lambda y: abs(y - nut_yaw) + 0.6 * np.cos(y)))
+    nut_yaw = _yaw(nut)
+    peg_yaw = _yaw(peg)
+    k0 = np.round((nut_yaw - peg_yaw) / step)
+    span = 1 if wrist is None else int(np.ceil(np.pi / step))
+    cands = [peg_yaw + (k0 + d) * step for d in range(-span, span + 1)]
+
+    def cost(y: float) -> float:
+        c = abs(y - nut_yaw) + 0.6 * np.cos(y)
+        if wrist is not None:
+            c += 1.4 * np.cos(y) + (10.0 if np.cos(y) > 0.1 else 0.0) + _wrist_penalty(wrist, y - nut_yaw)
+        return c
+
+    return float(min(cands, key=cost))
 
 
 def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
-    """Phases with per-demo variation: approach height, via point, lift height, descent speed."""
+    """Square: the square nut onto the square peg (its hole fits every quarter turn)."""
+    return nut_phases(env, rng, "square_nut", "square_peg")
+
+
+def nut_phases(
+    env: SimEnv, rng: np.random.Generator, nut: str, peg: str, yaw_step: float = np.pi / 2, last: bool = True,
+    careful: bool = False,
+) -> Iterator[Phase]:
+    """One nut onto one peg, with per-demo variation: approach height, via point, lift height, speed.
+
+    ``yaw_step``: the hole's symmetry. ``last=False``: another pick follows, so the hand
+    backs off toward the robot instead of waiting for task success. ``careful``: grasp and
+    turn choices that keep the arm inside its joint limits for what follows (multi-pick tasks).
+    """
     approach_h = rng.uniform(0.05, 0.12)
     grasp_dz = rng.uniform(-0.004, 0.004)
     lift_z = rng.uniform(1.0, 1.07)
@@ -70,13 +130,21 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
 
     state: dict = {}
 
+    def wrist(e: SimEnv) -> float | None:
+        return _wrist_angle(e) if careful else None
+
     def above_handle(e: SimEnv) -> np.ndarray:
-        nut = e.object_pose("square_nut")
-        rot = state.setdefault("grasp_rot", _grasp_rotation(nut, e.eef_pose()))
-        return G.make_pose(_handle_pos(e) + [0, 0, approach_h], rot)
+        if "grasp_rot" not in state:
+            pose, eef = e.object_pose(nut), e.eef_pose()
+            if careful:
+                state["grasp_rot"] = _safe_grasp_rotation(pose, eef, _wrist_angle(e))
+            else:
+                state["grasp_rot"] = _grasp_rotation(pose, eef)
+        rot = state["grasp_rot"]
+        return G.make_pose(_handle_pos(e, nut) + [0, 0, approach_h], rot)
 
     def at_handle(e: SimEnv) -> np.ndarray:
-        return G.make_pose(_handle_pos(e) + [0, 0, grasp_dz], state["grasp_rot"])
+        return G.make_pose(_handle_pos(e, nut) + [0, 0, grasp_dz], state["grasp_rot"])
 
     yield Phase("approach", above_handle, -1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase("descend", at_handle, -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
@@ -84,7 +152,7 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
 
     def eef_for_nut(e: SimEnv, nut_goal: np.ndarray) -> np.ndarray:
         # closed loop: the nut's pose in the hand is measured live, so slip is corrected
-        nut_in_eef = G.pose_inv(e.eef_pose()) @ e.object_pose("square_nut")
+        nut_in_eef = G.pose_inv(e.eef_pose()) @ e.object_pose(nut)
         return nut_goal @ G.pose_inv(nut_in_eef)
 
     def lifted(e: SimEnv) -> np.ndarray:
@@ -94,19 +162,17 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
 
     def nut_over_peg(height: float, extra=np.zeros(3)):
         def goal(e: SimEnv) -> np.ndarray:
-            nut = e.object_pose("square_nut")
-            peg = e.object_pose("square_peg")
-            yaw = state.setdefault("nut_yaw", _peg_yaw_goal(nut, peg))
-            pos = np.array([peg[0, 3], peg[1, 3], height]) + extra
+            peg_pose = e.object_pose(peg)
+            yaw = state.setdefault("nut_yaw", _peg_yaw_goal(e.object_pose(nut), peg_pose, yaw_step, wrist(e)))
+            pos = np.array([peg_pose[0, 3], peg_pose[1, 3], height]) + extra
             return eef_for_nut(e, G.make_pose(pos, G.rot_z(yaw)))
 
         return goal
 
     def via_goal(e: SimEnv) -> np.ndarray:
-        nut = e.object_pose("square_nut")
-        peg = e.object_pose("square_peg")
-        yaw = state.setdefault("nut_yaw", _peg_yaw_goal(nut, peg))
-        mid = state.setdefault("via", 0.5 * (nut[:3, 3] + peg[:3, 3]))
+        nut_pose, peg_pose = e.object_pose(nut), e.object_pose(peg)
+        yaw = state.setdefault("nut_yaw", _peg_yaw_goal(nut_pose, peg_pose, yaw_step, wrist(e)))
+        mid = state.setdefault("via", 0.5 * (nut_pose[:3, 3] + peg_pose[:3, 3]))
         pos = np.array([mid[0], mid[1], lift_z - 0.03]) + via
         return eef_for_nut(e, G.make_pose(pos, G.rot_z(yaw)))
 
@@ -119,7 +185,7 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
         nut_over_peg(0.83),
         1.0,
         speed=float(rng.uniform(0.4, 0.7)),
-        until=lambda e: e.object_pose("square_nut")[2, 3] < 0.845,
+        until=lambda e: e.object_pose(nut)[2, 3] < 0.845,
         max_steps=80,
         servo=True,
     )
@@ -129,4 +195,36 @@ def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
         start = state.setdefault("retreat_from", e.eef_pose())
         return G.make_pose(start[:3, 3] + [0, 0, 0.10], start[:3, :3])
 
-    yield Phase("retreat", retreat, -1.0, pos_tol=0.01, rot_tol=0.2, until=lambda e: e.is_success(), max_steps=40)
+    if last:
+        yield Phase("retreat", retreat, -1.0, pos_tol=0.01, rot_tol=0.2, until=lambda e: e.is_success(), max_steps=40)
+    else:
+        yield from _clear_of_peg(env, rng, state)
+
+
+def _clear_of_peg(env: SimEnv, rng: np.random.Generator, state: dict) -> Iterator[Phase]:
+    """Lift the fingers off the nut, then pull back toward the robot, wrist pitched forward.
+
+    At the pegs' distance the arm is nearly straight; pulling a hand that points straight
+    down back (or up) drives the Panda's elbow onto its joint limit, where the OSC can no
+    longer bring it back (measured). Pitching the hand's fingers back toward the robot while
+    retreating bends the elbow instead.
+    """
+    rise = float(rng.uniform(0.025, 0.04))
+    back = rng.uniform([0.18, -0.03, 0.0], [0.25, 0.03, 0.01])
+    pitch = float(rng.uniform(0.25, 0.4))
+
+    def up(e: SimEnv) -> np.ndarray:
+        start = state.setdefault("retreat_from", e.eef_pose())
+        return G.make_pose(start[:3, 3] + [0, 0, rise], start[:3, :3])
+
+    def away(e: SimEnv) -> np.ndarray:
+        start = state["retreat_from"]
+        out = start[:3, 3] - e.robot_base_pose()[:3, 3]
+        out[2] = 0.0
+        out /= np.linalg.norm(out)
+        tilt = G.axisangle_to_mat(pitch * np.cross([0.0, 0.0, 1.0], out))
+        pos = start[:3, 3] - back[0] * out + [0, back[1], rise + back[2]]
+        return G.make_pose(pos, tilt @ start[:3, :3])
+
+    yield Phase("retreat", up, -1.0, pos_tol=0.008, rot_tol=0.2, max_steps=30)
+    yield Phase("back", away, -1.0, pos_tol=0.02, rot_tol=0.1, max_steps=60)
