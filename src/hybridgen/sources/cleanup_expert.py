@@ -34,10 +34,26 @@ def _down(closing_axis: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(_DOWN, x), _DOWN], axis=1)
 
 
-def _nearest_down(axis: np.ndarray, eef: np.ndarray) -> np.ndarray:
-    """Of the two hands closing along +-``axis``, the one with the smaller wrist turn."""
+def _wrist(e: SimEnv) -> float:
+    """Panda joint 7 (the hand's turn about its pointing axis), range +-2.9 rad."""
+    m = e.mj_model
+    return float(e.mj_data.qpos[m.jnt_qposadr[m.joint("robot0_joint7").id]])
+
+
+def _turn_cost(e: SimEnv, turn: float) -> float:
+    """Cost of turning the down-pointing hand by ``turn`` (rad, about world z).
+
+    Joint 7 turns the hand about its downward axis, so the wrist moves by about -turn;
+    an operator picks the turn that is short and leaves the wrist room for the next one.
+    """
+    q7 = _wrist(e) - turn
+    return abs(turn) + 0.3 * abs(q7) + (10.0 if abs(q7) > 2.6 else 0.0)
+
+
+def _nearest_down(axis: np.ndarray, eef: np.ndarray, e: SimEnv) -> np.ndarray:
+    """Of the two hands closing along +-``axis``, the shorter turn that keeps the wrist in range."""
     yaw = yaw_of(eef[:3, 0])
-    sign = 1.0 if abs(wrap(yaw_of(axis) - yaw)) <= abs(wrap(yaw_of(-axis) - yaw)) else -1.0
+    sign = min((1.0, -1.0), key=lambda s: _turn_cost(e, wrap(yaw_of(s * axis) - yaw)))
     return _down(sign * axis)
 
 
@@ -69,13 +85,13 @@ def _exposed_centre(e: SimEnv) -> np.ndarray:
     return centre + cab[:3, 1] * ((y - hy + back) / 2 - y)
 
 
-def _hand_on_bar(state: dict) -> Callable[[SimEnv], np.ndarray]:
-    """The working hand for the handle: long axis along the bar (cabinet x)."""
+def _hand_on_bar(state: dict, key: str) -> Callable[[SimEnv], np.ndarray]:
+    """The working hand for the handle: long axis along the bar (cabinet x); chosen once per ``key``."""
 
     def rot(e: SimEnv) -> np.ndarray:
-        if "bar_rot" not in state:
-            state["bar_rot"] = _nearest_down(_cab(e)[:3, 0], e.eef_pose())
-        return state["bar_rot"]
+        if key not in state:
+            state[key] = _nearest_down(_cab(e)[:3, 0], e.eef_pose(), e)
+        return state[key]
 
     return rot
 
@@ -86,7 +102,7 @@ def open_drawer(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     above = rng.uniform(0.06, 0.09)
     hook = _HOOK + rng.uniform(-0.003, 0.003)
     depth = rng.uniform(0.003, 0.008)  # grip site below the bar axis
-    rot = _hand_on_bar(state)
+    rot = _hand_on_bar(state, "pull_rot")
 
     def behind_bar(s: float | None, dz: float, contact: bool = False):
         def goal(e: SimEnv) -> np.ndarray:
@@ -130,7 +146,7 @@ def close_drawer(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     above = rng.uniform(0.17, 0.20)
     gap = rng.uniform(0.008, 0.015)
     depth = rng.uniform(0.003, 0.008)
-    rot = _hand_on_bar(state)
+    rot = _hand_on_bar(state, "push_rot")
 
     def before_bar(s: float | None, z: float | None, back: float):
         def goal(e: SimEnv) -> np.ndarray:
@@ -157,17 +173,28 @@ def close_drawer(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
 
 def _pick_at(obj: str, rng: np.random.Generator, point: Callable[[SimEnv], np.ndarray], axis: Callable[[SimEnv], np.ndarray],
              state: dict) -> Iterator[Phase]:
-    """Open hand above ``point`` with the fingers closing along ``axis``, descend, close."""
+    """Over the drawer handle's height first, then open hand above ``point`` closing along ``axis``, descend, close.
+
+    The first phase keeps the fingertips above the bar while the hand leaves the drawer,
+    so it never hooks the bar on its way to the object.
+    """
     above = rng.uniform(0.06, 0.10)
+    high = C.handle_z + C.handle_radius + rng.uniform(0.04, 0.06)
 
     def at(dz: float):
         def goal(e: SimEnv) -> np.ndarray:
             if f"rot_{obj}" not in state:
-                state[f"rot_{obj}"] = _nearest_down(axis(e), e.eef_pose())
+                state[f"rot_{obj}"] = _nearest_down(axis(e), e.eef_pose(), e)
             return G.make_pose(point(e) + [0, 0, dz], state[f"rot_{obj}"])
 
         return goal
 
+    def over(e: SimEnv) -> np.ndarray:
+        g = at(above)(e)
+        g[2, 3] = max(g[2, 3], _cab(e)[2, 3] + high)
+        return g
+
+    yield Phase(f"over_{obj}", over, -1.0, pos_tol=0.02, rot_tol=0.15)
     yield Phase(f"approach_{obj}", at(above), -1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase(f"descend_{obj}", at(0.0), -1.0, pos_tol=0.003, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
     yield Phase(f"close_{obj}", at(0.0), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
@@ -182,9 +209,9 @@ def _seat_in_drawer(obj: str, centre_offset: float, rest_z: float, state: dict):
     def seat(e: SimEnv) -> tuple[np.ndarray, float]:
         key = f"seat_yaw_{obj}"
         if key not in state:
-            cur = yaw_of(e.object_pose(obj)[:3, 0])
+            cur = yaw_of(e.object_pose(obj)[:3, 0])  # the hand turns with the held object
             opts = [yaw_of(_open_dir(e)), yaw_of(-_open_dir(e))]
-            state[key] = min(opts, key=lambda y: abs(wrap(y - cur)))
+            state[key] = min(opts, key=lambda y: _turn_cost(e, wrap(y - cur)))
         yaw = state[key]
         x_axis = np.array([np.cos(yaw), np.sin(yaw), 0.0])
         pos = _exposed_centre(e) - x_axis * centre_offset
@@ -212,6 +239,19 @@ def hammer_cleanup_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Pha
     yield from close_drawer(rng, state)
 
 
+def _mug_closing_axis(e: SimEnv, max_tilt: float = np.deg2rad(55)) -> np.ndarray:
+    """Fingers across the cup, at most ``max_tilt`` off square to its handle (mug x) so they miss it.
+
+    Within that, as near the cabinet's x as allowed: the hand's long axis then points away
+    from the open drawer's handle.
+    """
+    mug_y = yaw_of(e.object_pose("mug")[:3, 1])
+    want = yaw_of(_cab(e)[:3, 0])
+    off = (want - mug_y + np.pi / 2) % np.pi - np.pi / 2  # closing axes are lines: modulo pi
+    yaw = mug_y + float(np.clip(off, -max_tilt, max_tilt))
+    return np.array([np.cos(yaw), np.sin(yaw), 0.0])
+
+
 def mug_cleanup_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     state: dict = {}
     yield from open_drawer(rng, state)
@@ -220,8 +260,7 @@ def mug_cleanup_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]
     def grip_point(e: SimEnv) -> np.ndarray:
         return e.object_pose("mug")[:3, 3] + [0, 0, dz]
 
-    # fingers across the cup, at right angles to the handle (mug x)
-    yield from _pick_at("mug", rng, grip_point, lambda e: e.object_pose("mug")[:3, 1], state)
+    yield from _pick_at("mug", rng, grip_point, _mug_closing_axis, state)
     seat = _seat_in_drawer("mug", MUG.handle_reach / 2, 0.0, state)
     lift_z = float(env.env.table_offset[2]) + rng.uniform(0.20, 0.22)
     yield from carry_and_seat("mug", rng, seat, release_above=rng.uniform(0.006, 0.012), lift_z=lift_z, state=state)
