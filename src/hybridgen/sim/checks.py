@@ -144,8 +144,6 @@ def coffee_pod_inserted_lid_closed(env) -> bool:
 
 
 # Coffee Preparation: mug on the machine's mug area, pod from the drawer into the holder.
-POD_DRAWER_OPEN = 0.15  # m pulled out: the pod in the tray's middle is then clear of the cabinet
-
 
 @check("mug_on_machine")
 def mug_on_machine(env) -> bool:
@@ -155,14 +153,6 @@ def mug_on_machine(env) -> bool:
     rel = mrot.T @ (pos - env.site_pos("coffee_machine", "mug_area"))
     upright = float(rot[:, 2] @ mrot[:, 2]) > np.cos(np.deg2rad(15))
     return bool(upright and np.hypot(rel[0], rel[1]) < 0.025 and -0.003 < rel[2] < 0.006 and not env.grasping("mug"))
-
-
-@check("drawer_open_for_pod")
-def drawer_open_for_pod(env) -> bool:
-    """The drawer is pulled out far enough to take the pod from above."""
-    from .objects.cabinet import drawer_opening
-
-    return drawer_opening(env) >= POD_DRAWER_OPEN
 
 
 @check("coffee_prepared")

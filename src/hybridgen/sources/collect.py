@@ -13,6 +13,7 @@ from ..sim.env import SimEnv
 from .expert import Phase, Style, run_phases
 from .assembly_expert import three_piece_phases
 from .cleanup_expert import hammer_cleanup_phases, mug_cleanup_phases
+from .coffee_prep_expert import coffee_prep_phases
 from .fine_expert import coffee_phases, threading_phases
 from .nut_assembly_expert import nut_assembly_phases
 from .square_expert import square_phases
@@ -26,6 +27,7 @@ EXPERTS: dict[str, PhaseScript] = {
     "hammer_cleanup": hammer_cleanup_phases,
     "mug_cleanup": mug_cleanup_phases,
     "nut_assembly": nut_assembly_phases,
+    "coffee_preparation": coffee_prep_phases,
 }
 
 

@@ -101,6 +101,16 @@ def _lid_tip_target(e: SimEnv, theta: float, r: float, h: float) -> np.ndarray:
     return m[:3, :3] @ local + m[:3, 3]
 
 
+def _hinge_hand_rot(e: SimEnv, state: dict) -> np.ndarray:
+    """Fingers along the hinge axis (machine x), the sign nearer the wrist yaw at first call."""
+    if "rot" not in state:
+        mx = _machine(e)[:3, 0]
+        eef_yaw = _yaw(e.eef_pose()[:3, 0])
+        sign = 1.0 if abs(_wrap(_yaw(mx) - eef_yaw)) <= abs(_wrap(_yaw(-mx) - eef_yaw)) else -1.0
+        state["rot"] = _down_rotation(sign * mx)
+    return state["rot"]
+
+
 def coffee_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     """Grasp the pod from above, drop it into the holder, then sweep the lid shut from behind."""
     approach_h = rng.uniform(0.05, 0.10)
@@ -110,21 +120,23 @@ def coffee_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     push_r = rng.uniform(0.70, 0.85) * 2 * COFFEE.lid_half[1]
     state: dict = {}
 
-    def hand_rot(e: SimEnv) -> np.ndarray:
-        """Fingers along the hinge axis (machine x), the sign nearer the current wrist yaw."""
-        if "rot" not in state:
-            mx = _machine(e)[:3, 0]
-            eef_yaw = _yaw(e.eef_pose()[:3, 0])
-            sign = 1.0 if abs(_wrap(_yaw(mx) - eef_yaw)) <= abs(_wrap(_yaw(-mx) - eef_yaw)) else -1.0
-            state["rot"] = _down_rotation(sign * mx)
-        return state["rot"]
-
     def at_pod(dz: float):
-        return lambda e: G.make_pose(e.object_pose("coffee_pod")[:3, 3] + [0, 0, dz], hand_rot(e))
+        return lambda e: G.make_pose(e.object_pose("coffee_pod")[:3, 3] + [0, 0, dz], _hinge_hand_rot(e, state))
 
     yield Phase("approach", at_pod(approach_h), -1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase("descend", at_pod(grasp_dz), -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
     yield Phase("close", at_pod(grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
+    yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r)
+
+
+def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, drop_depth: float, push_r: float) -> Iterator[Phase]:
+    """With the pod in the hand: lift, carry over the holder, lower it in, let go, sweep the lid shut.
+
+    Shared by Coffee and Coffee Preparation; the hand turns to fingers-along-the-hinge on the way.
+    """
+
+    def hand_rot(e: SimEnv) -> np.ndarray:
+        return _hinge_hand_rot(e, state)
 
     holder_top = COFFEE.rim_z + POD.half_height
 

@@ -2,9 +2,10 @@
 
 Ranges from MimicGen's variants (shared notes, relative to the table centre). The cabinet
 ("drawer") opens along its -y, so at yaw pi toward the table centre; the pod starts on
-the drawer's floor (placed in its ``interior`` frame). The machine is the variant with a
-drip plate (mug area) in front, along its +y. The table is 1 m deep in y so the cabinet at
-y = -0.35 stands on it; the robot's base depends on x only, so reach is unchanged.
+the drawer's floor (placed in its ``interior`` frame); "drawer_open" is the cleanup tasks'
+12 cm. The machine is the variant with a drip plate (mug area) in front, along its +y.
+The table is 1 m deep in y so the cabinet at y = -0.35 stands on it; the robot's base
+depends on x only, so reach is unchanged.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from .spec import Placement, Subtask, TaskSpec
 
 PI = np.pi
 ENV = "HybridTable"
-POD_IN_DRAWER = Placement(x=(-0.015, 0.015), y=(-0.015, 0.015), relative_to="drawer:interior")
+# toward the drawer's front (its -y): out of the cabinet and clear of the hand once the drawer is 12 cm open
+POD_IN_DRAWER = Placement(x=(-0.02, 0.02), y=(-0.065, -0.045), relative_to="drawer:interior")
 DRAWER = Placement(x=(0.15, 0.15), y=(-0.35, -0.35), rot=(PI, PI))
 
 
@@ -36,7 +38,7 @@ def _coffee_prep(name: str, machine: Placement, mug: Placement) -> TaskSpec:
             Subtask("coffee_machine", None, (0, 0), "insert the pod into the holder and close the lid", held="coffee_pod"),
         ),
         success="coffee_prepared",
-        signals={"mug_grasp": "grasp_mug", "mug_place": "mug_on_machine", "drawer_open": "drawer_open_for_pod",
+        signals={"mug_grasp": "grasp_mug", "mug_place": "mug_on_machine", "drawer_open": "drawer_open",
                  "pod_grasp": "grasp_coffee_pod"},
         grasped={"coffee_machine": "coffee_pod"},
         min_separation=0.15,
