@@ -89,8 +89,9 @@ def _peg_yaw_goal(nut: np.ndarray, peg: np.ndarray, step: float = np.pi / 2, wri
     Of the candidates, prefer a small turn and the handle (nut +x) pointing back toward the
     robot, as an operator would, which keeps the hand inside the Panda's reach.
     ``wrist`` (joint 7 now) makes the choice careful, for tasks that go on after this nut:
-    never a handle pointing away (with the hand past the peg the arm is stretched onto its
-    elbow limit, where the OSC cannot pull back; measured), nor a turn past the wrist's range.
+    the handle toward the robot whenever the wrist's range allows the turn, never away. At
+    the pegs' distance a hand beside or past the peg leaves the arm at full reach, where the
+    elbow can fold onto its joint limit and the OSC cannot pull the hand back (measured).
     """
     nut_yaw = _yaw(nut)
     peg_yaw = _yaw(peg)
@@ -202,12 +203,12 @@ def nut_phases(
 
 
 def _clear_of_peg(env: SimEnv, rng: np.random.Generator, state: dict) -> Iterator[Phase]:
-    """Lift the fingers off the nut, then pull back toward the robot, wrist pitched forward.
+    """Lift the fingers off the nut, then pull back toward the robot with the fingers pitched back.
 
-    At the pegs' distance the arm is nearly straight; pulling a hand that points straight
-    down back (or up) drives the Panda's elbow onto its joint limit, where the OSC can no
-    longer bring it back (measured). Pitching the hand's fingers back toward the robot while
-    retreating bends the elbow instead.
+    At the pegs' distance the arm is near full reach; pulling a hand that points straight
+    down back (or up) can fold the Panda's elbow onto its joint limit (joint 4 at -0.07 rad),
+    where the OSC can no longer bring it back (measured). Pitching the fingers toward the
+    robot while retreating bent the elbow instead.
     """
     rise = float(rng.uniform(0.025, 0.04))
     back = rng.uniform([0.18, -0.03, 0.0], [0.25, 0.03, 0.01])
