@@ -413,7 +413,7 @@ def _check_pose(pose: np.ndarray, name: str) -> np.ndarray:
 def _clean(ev: dict, cfg: PlannerConfig) -> bool:
     """The straight line needs no optimisation: every term that can be reduced is already zero."""
     t = ev["terms"]
-    ok_c = not ev["cvals"].size or float(ev["cvals"].max()) <= cfg.constraint_tol
+    ok_c = not ev["cvals"].size or float(ev["cvals"].max()) <= 0.0  # exactly satisfied: else optimise J_p down
     return ok_c and t["J_c"] == 0.0 and t["J_ik"] == 0.0 and bool(ev["ik_feasible"].all())
 
 
