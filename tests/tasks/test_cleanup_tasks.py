@@ -148,3 +148,10 @@ def test_collect_one_demo_replays_to_success(family, tmp_path):
         ok |= env.is_success()
     assert ok and env.is_success()
     env.close()
+
+
+def test_object_held_only_while_placing():
+    for name in VARIANTS:
+        spec = get_task(name)
+        obj = OBJECT[spec.family][0]
+        assert [spec.held_in(k) for k in range(3)] == [None, None, obj]

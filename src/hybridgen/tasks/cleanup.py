@@ -33,12 +33,12 @@ def _cleanup(name: str, family: str, obj: str, body: str, what: str, obj_place: 
         subtasks=(
             Subtask("drawer", "open", (10, 20), "pull the drawer open by its handle"),
             Subtask(obj, "grasp", (10, 20), f"grasp the {what}"),
-            Subtask("drawer", None, (0, 0), f"place the {what} in the drawer and push it closed"),
+            Subtask("drawer", None, (0, 0), f"place the {what} in the drawer and push it closed", held=obj),
         ),
         success=f"{obj}_in_closed_drawer",
         signals={"open": "drawer_open", "grasp": f"grasp_{obj}"},
-        # the drawer is the reference of two subtasks; the object is held in the last one only
-        grasped={"drawer": obj},
+        # the drawer is the reference of two subtasks and the object is held in the last one
+        # only, so the held object is named per subtask (``grasped`` is keyed by reference)
         min_separation=0.3,
         horizon=900,
         env_kwargs={"task_name": name, "table_full_size": TABLE},
