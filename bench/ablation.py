@@ -7,7 +7,7 @@ the reported generation rate is stage 2's (the stage that produces the dataset).
 the successful demos: mean pairwise distance between end-effector paths (resampled to 50
 points by arc length, metres) and workspace coverage (distinct 2 cm voxels visited).
 
-    python bench/ablation.py --attempts 100 [--stage1 20] [--task square_d1 ...]
+    python bench/ablation.py --attempts 100 [--stage1 50] [--task square_d1 ...] [--extra]
 
 Last line: RESULT d0_hybridgen=<rate> d0_mimicgen=<rate> d1_hybridgen=... d2_mimicgen=<rate>
 """
@@ -28,6 +28,7 @@ import numpy as np
 from hybridgen.config import GenerationConfig
 from hybridgen.dataset.hdf5 import DatasetWriter, SourceDemo, load_sources
 from hybridgen.generation.attempt import attempt_seed, run_attempt
+from hybridgen.generation.pipeline import HYBRID_CATCH_UP
 from hybridgen.generation.replan import ReplanContext
 from hybridgen.sim import make_env
 from hybridgen.sources.collect import collect
@@ -38,8 +39,9 @@ VARIANTS = {
     "b_no_vlm": dict(selection="grt", replan="linear"),
     "c_random": dict(selection="random", replan="planner"),
 }
-# not in the paper: stage 2 that keeps replanning R runs (stage 1's generator on the stage-1 pool)
+# not in the paper (with --extra): stage 2 that keeps replanning R runs (stage 1's generator on the stage-1 pool)
 EXTRA = {"e_replan_s2": "a_hybridgen"}
+STAGE1_ATTEMPTS = 3  # stage 1 stops at --stage1 demos or this many attempts per wanted demo
 
 
 def sources_with_analysis(path: str | None, seed: int) -> Path:
@@ -97,7 +99,7 @@ def run_cell(env, sources, cfg, n: int, seed: int, ctx=None, stop_after: int | N
             "diversity": path_diversity(paths), "coverage": coverage(paths), "s": time.perf_counter() - t0}
 
 
-def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> dict:
+def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False) -> dict:
     from hybridgen.constraints.store import load_stored_program
     from hybridgen.planning import PathPlanner
 
@@ -109,8 +111,8 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> d
     rows["d_mimicgen"] = run_cell(env, sources, base, attempts, seed)
     for name, opts in VARIANTS.items():
         ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
-        s1cfg = replace(base, transform="grasp_relative", select_src_per_subtask=True, **opts)
-        s1 = run_cell(env, sources, s1cfg, 6 * stage1, seed + 1000, ctx, stop_after=stage1)
+        s1cfg = replace(base, transform="grasp_relative", select_src_per_subtask=True, catch_up=HYBRID_CATCH_UP, **opts)
+        s1 = run_cell(env, sources, s1cfg, STAGE1_ATTEMPTS * stage1, seed + 1000, ctx, stop_after=stage1)
         s1_sources = [SourceDemo.from_episode(e, f"demo_{i}") for i, e in enumerate(s1["episodes"])] or sources
         s2cfg = replace(s1cfg, replan="none")
         row = run_cell(env, s1_sources, s2cfg, attempts, seed)
@@ -118,11 +120,11 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> d
         row["stage1_s"] = s1["s"]
         row["planner"] = (ctx.calls, ctx.failures)
         rows[name] = row
-        for extra, parent in EXTRA.items():
-            if parent == name:
-                rows[extra] = run_cell(env, s1_sources, s1cfg, attempts, seed, ctx)
-                rows[extra]["stage1_rate"] = s1["rate"]
-                rows[extra]["planner"] = (ctx.calls, ctx.failures)
+        for key, parent in EXTRA.items():
+            if extra and parent == name:
+                rows[key] = run_cell(env, s1_sources, s1cfg, attempts, seed, ctx)
+                rows[key]["stage1_rate"] = s1["rate"]
+                rows[key]["planner"] = (ctx.calls, ctx.failures)
     env.close()
     return rows
 
@@ -130,7 +132,8 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int) -> d
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--attempts", type=int, default=100)
-    p.add_argument("--stage1", type=int, default=20)
+    p.add_argument("--stage1", type=int, default=50, help="stage-1 demos (the paper's 50)")
+    p.add_argument("--extra", action="store_true", help="also row (e): stage 2 that keeps replanning")
     p.add_argument("--task", action="append", default=None)
     p.add_argument("--sources", default=None)
     p.add_argument("--seed", type=int, default=0)
@@ -143,7 +146,7 @@ def main() -> int:
     print("-" * len(hdr))
     result = []
     for task in tasks:
-        rows = bench_task(task, src, args.attempts, args.stage1, args.seed)
+        rows = bench_task(task, src, args.attempts, args.stage1, args.seed, args.extra)
         for name, r in rows.items():
             s1 = f"{100 * r['stage1_rate']:.1f}" if "stage1_rate" in r else "-"
             pl = f"{r['planner'][1]}/{r['planner'][0]}" if "planner" in r else "-"

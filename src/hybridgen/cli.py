@@ -256,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--interpolation-steps", dest="interpolation_steps", type=int, default=None)
     g.add_argument("--select-src-per-subtask", dest="select_src_per_subtask", action="store_true", default=None,
                    help="pick a source per subtask (MimicGen's default keeps the first subtask's source)")
+    g.add_argument("--catch-up", dest="catch_up", type=int, default=None,
+                   help="extra half-speed steps while a carried object lags its path (0: MimicGen)")
     g.add_argument("--workers", type=int, default=1, help="attempt processes (attempts are independent)")
     g.add_argument("--resume", action="store_true")
     g.add_argument("--quiet", action="store_true")

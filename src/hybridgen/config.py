@@ -22,6 +22,8 @@ class GenerationConfig:
     ``select_src_per_subtask``: MimicGen's default (False) picks one source at the first
     subtask and keeps it for the episode, so the grasp and the placement come from the same
     demo; HybridGen's grasp-relative transform frees every subtask to pick its own (True).
+    ``catch_up``: while carrying an object, repeat a target (at most this many extra steps per
+    segment) while the arm lags it by more than ``catch_up_tol`` m (0: MimicGen's open-loop timing).
     """
 
     task: str = "square_d0"
@@ -37,6 +39,8 @@ class GenerationConfig:
     transform: str = "object_centric"
     replan: str = "none"
     select_src_per_subtask: bool = False
+    catch_up: int = 0
+    catch_up_tol: float = 0.02
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTION_STRATEGIES:
@@ -49,6 +53,8 @@ class GenerationConfig:
             raise ConfigError(f"num={self.num}: expected a positive number of successes")
         if self.top_k <= 0:
             raise ConfigError(f"top_k={self.top_k}: expected >= 1")
+        if self.catch_up < 0 or self.catch_up_tol <= 0:
+            raise ConfigError(f"catch_up={self.catch_up}, catch_up_tol={self.catch_up_tol}: expected >= 0 and > 0")
         if self.action_noise < 0:
             raise ConfigError(f"action_noise={self.action_noise}: expected >= 0")
         if self.max_attempts is not None and self.max_attempts <= 0:

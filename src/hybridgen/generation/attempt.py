@@ -102,14 +102,23 @@ class _Tracker:
         self.env, self.rec, self.noise, self.rng = env, rec, noise, rng
         self.labels: list[bytes] = []
 
-    def __call__(self, targets: np.ndarray, gripper, label: bytes) -> None:
+    def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: tuple[int, float] = (0, 0.0)) -> None:
+        """Track ``targets``. ``catch_up`` = (budget, tol): while the arm is more than ``tol`` m behind
+        a target, issue it once more (half speed, at most ``budget`` extra steps), so a lagging arm
+        follows the path's shape instead of cutting across it late."""
         grip = np.broadcast_to(np.asarray(gripper, dtype=float), (len(targets),))
-        for target, g in zip(targets, grip):
+        budget, t, repeated = catch_up[0], 0, False
+        while t < len(targets):
+            target, g = targets[t], grip[t]
             action = self.env.target_to_action(target, g)
             if self.noise > 0:
                 action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
             self.rec.step(action, target=target)
             self.labels.append(label)
+            if budget > 0 and not repeated and np.linalg.norm(self.env.eef_pose()[:3, 3] - target[:3, 3]) > catch_up[1]:
+                budget, repeated = budget - 1, True
+            else:
+                t, repeated = t + 1, False
 
 
 def execute_segment(
@@ -129,7 +138,8 @@ def execute_segment(
                 interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
                 hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
                 track(np.concatenate([interp, hold]), last_grip, b"R")
-            track(seg.targets[a:b], seg.gripper[a:b], b"D")
+            catch = (cfg.catch_up, cfg.catch_up_tol) if seg.held else (0, 0.0)
+            track(seg.targets[a:b], seg.gripper[a:b], b"D", catch)
         last_target = track.rec.episode.target_pose[-1]
     return last_target
 

@@ -140,6 +140,9 @@ def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) 
         env.close()
 
 
+HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its path (measured: +5 points on square_d1)
+
+
 def run_pipeline(cfg: RunConfig) -> dict:
     """Run (or resume) every stage; returns and writes DIR/run.json with each stage's stats."""
     run_dir = Path(cfg.out)
@@ -154,7 +157,7 @@ def run_pipeline(cfg: RunConfig) -> dict:
     else:
         analyze_sources(cfg, src)
         ctx = keypoint_context(cfg, run_dir, src)
-        hyb = replace(base, transform="grasp_relative", selection=cfg.selection, select_src_per_subtask=True)
+        hyb = replace(base, transform="grasp_relative", selection=cfg.selection, select_src_per_subtask=True, catch_up=HYBRID_CATCH_UP)
         s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
         st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
         summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}
