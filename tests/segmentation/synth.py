@@ -11,6 +11,7 @@ NUT0 = np.array([-0.10, 0.15, 0.83])  # resting: 2 cm below the peg body origin,
 HANDLE = np.array([0.054, 0.0, 0.0])
 # phase boundaries (steps)
 CLOSE, LIFT, DESCEND, OPEN, END = 30, 45, 125, 165, 190
+GRASP_LAG = 5  # the grasp signal fires this many steps after the close command (fingers closing)
 
 
 def pose(p: np.ndarray) -> np.ndarray:
@@ -67,4 +68,5 @@ def write_source(path, records: dict[str, DemoRecord]) -> None:
             dg.create_dataset("gripper_action", data=rec.gripper_action[:, None])
             for k, v in rec.object_poses.items():
                 dg.create_dataset(f"object_poses/{k}", data=v)
-            dg.create_dataset("subtask_term_signals/grasp", data=np.zeros(n, dtype=np.int64))
+            grasp = ((np.arange(n) >= CLOSE + GRASP_LAG) & (np.arange(n) < OPEN)).astype(np.int64)
+            dg.create_dataset("subtask_term_signals/grasp", data=grasp)

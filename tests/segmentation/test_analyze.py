@@ -11,7 +11,7 @@ from hybridgen.segmentation import read_pose_labels
 from hybridgen.segmentation.analyze import analyze_command, analyze_file, format_table, task_objects
 from hybridgen.tasks import get_task
 
-from .synth import CLOSE, DESCEND, OPEN, square_demo, write_source
+from .synth import CLOSE, DESCEND, GRASP_LAG, square_demo, write_source
 
 
 def test_task_objects_from_spec() -> None:
@@ -28,8 +28,13 @@ def test_analyze_file_offline_writes_labels(tmp_path) -> None:
     stored = read_pose_labels(path)
     assert stored["demo_0"].tobytes() == res[0].labels.tobytes()
     table = format_table(res)
-    assert table.splitlines()[1].split()[:4] == ["demo_0", "190", "34", "physics"]
-    assert f"D[{CLOSE - 2}:{CLOSE + 13})" in table and f"D[{DESCEND + 4}:{OPEN + 13})" in table
+    assert table.splitlines()[1].split()[:4] == ["demo_0", "190", "42", "physics"]
+    # subtask 0 [0, CLOSE + GRASP_LAG): the grip site, lowered 25 cm onto the handle over 30 steps,
+    # comes within 3 cm of the nut's box (1 cm above the handle) at 0.25 * (1 - t / 29) <= 0.04: t = 25.
+    # subtask 1: R from the close command's settle window (CLOSE + 12 + 1) to the nut within 3 cm
+    # of the peg (DESCEND + 4, see test_physics), D through the release to the end
+    assert f"R[0:25) D[25:{CLOSE + 13}) R[{CLOSE + 13}:{DESCEND + 4}) D[{DESCEND + 4}:190)" in table
+    assert res[0].detail["subtasks"] == [(0, CLOSE + GRASP_LAG), (CLOSE + GRASP_LAG, 190)]
 
 
 def test_analyze_command_offline(tmp_path) -> None:

@@ -86,7 +86,7 @@ def test_box_distances() -> None:
 
 def test_errors() -> None:
     with pytest.raises(SegmentationError, match="no object extents"):
-        family_extents("threading")
+        family_extents("no_such_family")
     rec = square_demo()
     with pytest.raises(SegmentationError, match="no object_poses/coffee_pod"):
         label_from_physics(rec, [("coffee_pod", "square_peg")], family_extents("square"))

@@ -25,9 +25,14 @@ def available_families() -> tuple[str, ...]:
 
 
 def family_of(task: str) -> str:
-    """'square_d1' -> 'square' (variants share the family's answer)."""
-    base = task.split("_d")[0] if "_d" in task else task
-    return base
+    """'square_d1' -> 'square' (variants share the family's answer): the registry's family, else the name less '_dN'."""
+    from ..errors import TaskError
+    from ..tasks import get_task
+
+    try:
+        return get_task(task).family
+    except TaskError:
+        return task.rsplit("_d", 1)[0] if "_d" in task else task
 
 
 def bundled_program_text(family: str) -> str:

@@ -65,6 +65,30 @@ class ReplanContext:
     def held_indices(self, held: str | None) -> list[int]:
         return [i for i, kp in enumerate(self.keypoints) if kp.object == "end_effector" or (held and kp.object == held)]
 
+    def stage_for_run(self, env: SimEnv, held: str | None, goal: np.ndarray) -> Stage | None:
+        """The program stage an R run ending at ``goal`` belongs to (multi-stage programs).
+
+        Carrying ``held``: the stage after the grasp of a keypoint on ``held`` (its transport).
+        Carrying nothing: among the stages where nothing is held, the one whose sub-goal is
+        cheapest with the end-effector at ``goal`` (the approach the run ends in); stages whose
+        sub-goal ignores the end-effector (pull, push, close) are not approaches.
+        """
+        if self.program is None:
+            return None
+        stages = list(self.program.stages)
+        if held is not None:
+            for i, s in enumerate(stages[:-1]):
+                if s.is_grasp and s.grasp_keypoint < len(self.keypoints) and self.keypoints[s.grasp_keypoint].object == held:
+                    return stages[i + 1]
+            return self.stage_for(True)
+        kp = self.world_keypoints(env)
+        costs = [(c, s.index) for s in _free_stages(stages) if (c := _approach_cost(s, goal[:3, 3], kp, self.ee_index)) is not None]
+        return stages[min(costs)[1] - 1] if costs else None
+
+    @property
+    def ee_index(self) -> int | None:
+        return next((i for i, k in enumerate(self.keypoints) if k.object == "end_effector"), None)
+
     def stage_for(self, holding: bool) -> Stage | None:
         """Before a grasp: the program's grasp stage; while holding: the stage after it."""
         if self.program is None:
@@ -94,13 +118,13 @@ def plan_run(
 
     from ..planning.replan import plan_replannable
 
-    stage = ctx.stage_for(held is not None)
+    stage = ctx.stage_for_run(env, held, goal)
     held_idx = [i for i in ctx.held_indices(held) if ctx.keypoints[i].object != "end_effector"]
     t0 = time.perf_counter()
     res = plan_replannable(
         env, start, goal, stage.paths if stage else (), ctx.world_keypoints(env), held_idx,
         [held] if held else [], gripper, ctx.planner.config, seed=seed,
-        ee_index=next((i for i, k in enumerate(ctx.keypoints) if k.object == "end_effector"), None),
+        ee_index=ctx.ee_index,
     )
     ctx.seconds += time.perf_counter() - t0
     ctx.calls += 1
@@ -110,6 +134,36 @@ def plan_run(
         return fallback
     poses = np.asarray(res.poses)
     return poses[:-1] if len(poses) > 1 else poses
+
+
+def _free_stages(stages: list[Stage]) -> list[Stage]:
+    """Stages during which nothing is held (a grasp stage is free: it ends with the grasp)."""
+    out, held = [], -1
+    for s in stages:
+        if held < 0:
+            out.append(s)
+        if s.grasp_keypoint >= 0:
+            held = s.grasp_keypoint
+        if s.release_keypoint >= 0:
+            held = -1
+    return out
+
+
+def _approach_cost(stage: Stage, ee: np.ndarray, keypoints: np.ndarray, ee_index: int | None) -> float | None:
+    """Sub-goal cost with the end-effector at ``ee``; None when it does not depend on the end-effector."""
+    from ..constraints.errors import ConstraintError
+
+    if not stage.subgoals:
+        return None
+    kp, moved = keypoints.copy(), keypoints.copy()
+    if ee_index is not None:
+        kp[ee_index], moved[ee_index] = ee, ee + 0.1
+    try:
+        here = sum(c(ee, kp) for c in stage.subgoals)
+        there = sum(c(ee + 0.1, moved) for c in stage.subgoals)
+    except ConstraintError:
+        return None
+    return float(here) if abs(here - there) > 1e-6 else None
 
 
 def _rebuild(text, origin, keypoints, has_planner, planner_cfg) -> ReplanContext:

@@ -23,9 +23,10 @@ from ..vlm.backend import VLMBackend
 from ..vlm.media import INTERPOLATION_FACTOR, Image, Video
 from ..vlm.tasks import analyze_video, propose_constraints
 from .labels import label_summary, labels_from_spans, spans, write_pose_labels
-from .physics import DemoRecord, PhysicsLabelConfig, label_from_physics
+from .physics import DemoRecord, PhysicsLabelConfig, label_from_physics, label_subtasks
 from .replay import DEFAULT_FPS, contact_masks, model_extents, render_demo_video
 from .shapes import Box, family_extents
+from .subtasks import probe_objects, subtask_probes
 
 
 @dataclass(frozen=True)
@@ -38,9 +39,12 @@ class TaskObjects:
 
 
 def task_objects(task) -> TaskObjects:  # noqa: ANN001 - hybridgen.tasks.TaskSpec
-    """From the task spec: ``grasped`` maps a subtask's target object to the object held."""
-    pairs = [(held, target) for target, held in task.grasped.items()]
-    pairs += [(s.held, s.object_ref) for s in task.subtasks if s.held and (s.held, s.object_ref) not in pairs]
+    """From the task spec: (object held in subtask k, subtask k's reference) pairs, movable objects."""
+    pairs: list[tuple[str, str]] = []
+    for k, sub in enumerate(task.subtasks):
+        held = task.held_in(k)
+        if held and (held, sub.object_ref) not in pairs:
+            pairs.append((held, sub.object_ref))
     graspable = list(task.movable) or [h for h, _ in pairs]
     return TaskObjects(task.family, pairs, graspable)
 
@@ -54,8 +58,8 @@ class DemoAnalysis:
     video: Video | None = field(default=None, repr=False)  # what a live VLM watched (before 10x)
 
 
-def _extents(objs: TaskObjects, env, record: DemoRecord) -> dict[str, Box]:  # noqa: ANN001
-    names = sorted({*objs.graspable, *(o for p in objs.pairs for o in p)})
+def _extents(objs: TaskObjects, env, record: DemoRecord, task) -> dict[str, Box]:  # noqa: ANN001
+    names = sorted({*objs.graspable, *(o for p in objs.pairs for o in p), *probe_objects(task)})
     if env is not None and record.states is not None:
         return model_extents(env, names, record.states[0], record.model_xml)
     return family_extents(objs.family)
@@ -63,15 +67,24 @@ def _extents(objs: TaskObjects, env, record: DemoRecord) -> dict[str, Box]:  # n
 
 def physics_labels(record: DemoRecord, task, cfg: PhysicsLabelConfig | None = None,  # noqa: ANN001
                    env=None) -> DemoAnalysis:  # noqa: ANN001
-    """Offline labels; with ``env`` and stored states, model extents and MuJoCo contacts refine them."""
+    """Offline labels; with ``env`` and stored states, model extents and MuJoCo contacts refine them.
+
+    A record with subtask term signals is labelled per subtask (:func:`label_subtasks`);
+    one without falls back to the (held, target) pair test.
+    """
     cfg = cfg or PhysicsLabelConfig()
     objs = task_objects(task)
-    extents = _extents(objs, env, record)
+    extents = _extents(objs, env, record, task)
     contacts = None
     if env is not None and record.states is not None:
         contacts = contact_masks(env, record.states, objs.pairs, cfg.contact_margin, record.model_xml)
-    labels = label_from_physics(record, objs.pairs, extents, cfg, objs.graspable, contacts)
     method = "physics+contacts" if contacts is not None else "physics"
+    if record.signals:
+        probes = subtask_probes(record, task, cfg)
+        labels = label_subtasks(record, probes, extents, cfg, contacts)
+        detail = {"pairs": objs.pairs, "subtasks": [(p.start, p.end) for p in probes]}
+        return DemoAnalysis(record.name, labels, method, detail)
+    labels = label_from_physics(record, objs.pairs, extents, cfg, objs.graspable, contacts)
     return DemoAnalysis(record.name, labels, method, {"pairs": objs.pairs})
 
 

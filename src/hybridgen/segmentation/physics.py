@@ -1,10 +1,14 @@
 """The offline analyzer: D/R labels from a demo's own physics instead of a VLM.
 
-A pose is expert-dependent (D) where precision matters: while the held object is in or
-near contact with its target object, and while the gripper closes or opens on an object.
-Everything else (approach, transport, retreat) is replannable (R). The test needs only
-the per-step record (object poses, eef pose, gripper action); MuJoCo contacts from
-replayed states can be OR-ed in when a simulator is available.
+A pose is expert-dependent (D) where precision matters. Per subtask (:func:`label_subtasks`,
+any task): the free-space motion between the last gripper flip (once the fingers settle)
+and the moment the mover (the held object, or the end-effector when nothing is held)
+comes within a margin of the subtask's target object is replannable (R) -- the approach
+before a grasp, the transport before an insertion or placement; the rest is D. R runs
+never contain a gripper flip, since stage 1 holds the gripper constant along a run.
+The older pair test (:func:`label_from_physics`) marks D while a held object is near its
+target and around gripper flips, for records without subtask signals. Both need only the
+per-step record; MuJoCo contacts from replayed states can be OR-ed in with a simulator.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SegmentationError
-from .labels import labels_from_spans
+from .labels import D, R, labels_from_spans
 from .shapes import Box, box_box_distance, point_box_distance
 
 
@@ -29,13 +33,15 @@ class PhysicsLabelConfig:
     event_after: int = 12  # D steps after it (fingers take ~10 control steps to close)
     gap_fill: int = 3  # R gaps this short between D spans become D
     min_d_span: int = 1  # shorter D spans are dropped
+    approach_margin: float = 0.03  # end-effector within this of a subtask's object -> its contact part begins
+    min_r_span: int = 5  # shorter R runs stay D (too short to replan)
 
     def __post_init__(self) -> None:
-        for name in ("contact_margin", "hold_margin", "grasp_margin"):
+        for name in ("contact_margin", "hold_margin", "grasp_margin", "approach_margin"):
             if getattr(self, name) < 0:
                 raise SegmentationError(f"{name}={getattr(self, name)}: expected >= 0")
-        if min(self.event_before, self.event_after, self.gap_fill, self.min_d_span) < 0:
-            raise SegmentationError("event windows, gap_fill and min_d_span must be >= 0")
+        if min(self.event_before, self.event_after, self.gap_fill, self.min_d_span, self.min_r_span) < 0:
+            raise SegmentationError("event windows, gap_fill, min_d_span and min_r_span must be >= 0")
 
 
 @dataclass
@@ -49,6 +55,7 @@ class DemoRecord:
     model_xml: str | None = None
     name: str = "demo"
     extra: dict = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # subtask term signals (T,)
 
     def __post_init__(self) -> None:
         self.gripper_action = np.asarray(self.gripper_action, dtype=float).reshape(-1)
@@ -76,6 +83,7 @@ class DemoRecord:
             states=group["states"][()] if "states" in group else None,
             model_xml=xml.decode() if isinstance(xml, bytes) else xml,
             name=name,
+            signals={k: dg["subtask_term_signals"][k][()] for k in dg.get("subtask_term_signals", {})},
         )
 
 
@@ -159,3 +167,65 @@ def label_from_physics(record: DemoRecord, pairs: list[tuple[str, str]], extents
         contact = (contacts or {}).get((held, target))
         mask |= contact_d_mask(record, held, target, extents, cfg, contact)
     return labels_from_spans(len(record), _runs(clean_mask(mask, cfg)))
+
+
+@dataclass(frozen=True)
+class SubtaskProbe:
+    """One subtask as the labeller sees it: steps [start, end), what approaches what, how near is contact."""
+
+    start: int
+    end: int
+    target: str
+    mover: str | None = None  # the held object; None: the end-effector
+    margin: float = 0.03
+
+
+def probe_distance(record: DemoRecord, probe: SubtaskProbe, extents: dict[str, Box]) -> np.ndarray:
+    """(end - start,) gap between the mover (grip site or held object's box) and the target's box."""
+    sl = slice(probe.start, probe.end)
+    target, box = record.object_poses[probe.target][sl], extents[probe.target]
+    if probe.mover is None:
+        return point_box_distance(record.eef_pose[sl, None, :3, 3], target, box)[:, 0]
+    return box_box_distance(record.object_poses[probe.mover][sl], extents[probe.mover], target, box)
+
+
+def contact_entry(gap: np.ndarray, margin: float) -> int | None:
+    """First step within ``margin`` after the mover was outside it (0: inside throughout; None: never)."""
+    out = np.flatnonzero(gap > margin)
+    if len(out) == 0:
+        return 0
+    inside = np.flatnonzero(gap[out[0]:] <= margin)
+    return int(out[0] + inside[0]) if len(inside) else None
+
+
+def label_subtasks(record: DemoRecord, probes: list[SubtaskProbe], extents: dict[str, Box],
+                   cfg: PhysicsLabelConfig | None = None,
+                   contacts: dict[tuple[str, str], np.ndarray] | None = None) -> np.ndarray:
+    """S1 labels: per probe, R from the last gripper flip (+ ``event_after``) to the contact entry; D elsewhere.
+
+    ``contacts`` optionally gives a per-step MuJoCo contact mask per (mover, target) pair;
+    a contact counts as zero gap. A mover that never reaches its target leaves the subtask D.
+    """
+    cfg = cfg or PhysicsLabelConfig()
+    for p in probes:
+        for name in filter(None, (p.target, p.mover)):
+            if name not in record.object_poses:
+                raise SegmentationError(f"{record.name}: no object_poses/{name} (have {sorted(record.object_poses)})")
+            if name not in extents:
+                raise SegmentationError(f"{record.name}: no extents for object {name!r}")
+    flips = gripper_events(record.gripper_action)
+    labels = np.full(len(record), D, dtype="S1")
+    for p in probes:
+        gap = probe_distance(record, p, extents)
+        contact = (contacts or {}).get((p.mover, p.target))
+        if contact is not None:
+            gap = np.where(np.asarray(contact, dtype=bool)[p.start:p.end], 0.0, gap)
+        entry = contact_entry(gap, p.margin)
+        if entry is None:
+            continue
+        entry += p.start
+        prior = flips[flips < entry]
+        r0 = max(p.start, int(prior[-1]) + cfg.event_after + 1) if len(prior) else p.start
+        if entry - r0 >= max(1, cfg.min_r_span):
+            labels[r0:entry] = R
+    return labels

@@ -30,11 +30,39 @@ class Box:
         return grid[on_face] + c
 
 
-# Collision-geometry bounds from robosuite 1.5's square-nut.xml and pegs_arena.xml.
+# Collision-geometry bounds: square / nut_assembly from robosuite 1.5's nut and peg MJCF, the
+# others from hybridgen's procedural objects, all measured with ``extents_from_model`` at reset
+# (articulated fixtures closed: the drawer in, the coffee machine's lid open).
+_SQUARE_NUT = Box((0.01775, 0.0, 0.0), (0.0615, 0.04375, 0.01))  # ring x in [-0.04375, 0.07925] + handle
+_SQUARE_PEG = Box((0.0, 0.0, 0.0), (0.016, 0.016, 0.1))
+_CABINET = Box((0.0, -0.0345, 0.06), (0.12, 0.1345, 0.06))  # shell + closed drawer with its handle
+_MUG = Box((0.01425, 0.0, 0.035), (0.04225, 0.028, 0.035))
+_POD = Box((0.0, 0.0, 0.0), (0.017, 0.017, 0.02))
 FAMILY_EXTENTS: dict[str, dict[str, Box]] = {
-    "square": {
-        "square_nut": Box((0.01775, 0.0, 0.0), (0.0615, 0.04375, 0.01)),  # ring x in [-0.04375, 0.07925] + handle
-        "square_peg": Box((0.0, 0.0, 0.0), (0.016, 0.016, 0.1)),
+    "square": {"square_nut": _SQUARE_NUT, "square_peg": _SQUARE_PEG},
+    "threading": {
+        "needle": Box((0.05, 0.0, 0.0), (0.085, 0.011, 0.011)),
+        "tripod": Box((0.01638, 0.0, 0.06541), (0.05565, 0.06365, 0.06859)),
+    },
+    "coffee": {"coffee_pod": _POD, "coffee_machine": Box((0.0, -0.0445, 0.105), (0.06, 0.0895, 0.105))},
+    "nut_assembly": {
+        "square_nut": _SQUARE_NUT,
+        "round_nut": Box((0.01569, 0.0, 0.0), (0.06956, 0.05386, 0.01)),
+        "square_peg": _SQUARE_PEG,
+        "round_peg": Box((0.0, 0.0, 0.0), (0.02, 0.02, 0.1)),
+    },
+    "three_piece_assembly": {
+        "base": Box((0.0, 0.0, 0.025), (0.06, 0.06, 0.025)),
+        "piece_1": Box((0.0, 0.0, 0.012), (0.02, 0.02, 0.037)),
+        "piece_2": Box((0.0, 0.0, 0.0), (0.025, 0.025, 0.01)),
+    },
+    "hammer_cleanup": {"hammer": Box((0.013, 0.0013, 0.0), (0.0455, 0.0403, 0.013)), "drawer": _CABINET},
+    "mug_cleanup": {"mug": _MUG, "drawer": _CABINET},
+    "coffee_preparation": {
+        "mug": _MUG,
+        "coffee_machine": Box((0.0, 0.018, 0.105), (0.06, 0.152, 0.105)),  # with the drip plate in front
+        "drawer": _CABINET,
+        "coffee_pod": _POD,
     },
 }
 

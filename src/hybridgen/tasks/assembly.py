@@ -16,9 +16,9 @@ from .spec import Placement, Subtask, TaskSpec
 PI = np.pi
 _SUBTASKS = (
     Subtask("piece_1", "grasp_1", (5, 10), "grasp piece 1"),
-    Subtask("base", "insert_1", (5, 10), "insert piece 1 into the base's socket"),
+    Subtask("base", "insert_1", (5, 10), "insert piece 1 into the base's socket", held="piece_1"),
     Subtask("piece_2", "grasp_2", (5, 10), "grasp piece 2"),
-    Subtask("piece_1", None, (0, 0), "slide piece 2 over piece 1's peg"),
+    Subtask("piece_1", None, (0, 0), "slide piece 2 over piece 1's peg", held="piece_2"),
 )
 
 
@@ -34,7 +34,8 @@ def _assembly(name: str, base: Placement, pieces: Placement) -> TaskSpec:
         subtasks=_SUBTASKS,
         success="three_piece_assembled",
         signals={"grasp_1": "grasp_piece_1", "insert_1": "piece_1_in_base", "grasp_2": "grasp_piece_2"},
-        grasped={"base": "piece_1", "piece_1": "piece_2"},
+        # piece_1 is the reference of subtask 0 (grasped) and of subtask 3 (piece_2 held), so the
+        # held object is named per subtask (``grasped`` is keyed by reference)
         min_separation=0.12,
         horizon=800,
         env_kwargs={"task_name": name},
