@@ -77,14 +77,14 @@ def run_phases(
     """Execute phases; ``record(action)`` steps the env and logs. Returns success seen."""
     carrot = env.eef_pose()
     servo = _Servo()
-    success = False
+    success, grip = False, -1.0
     for phase in phases:
         steps = 0
         held = 0
         if rng.random() < style.pause_prob:
-            for _ in range(int(rng.integers(*style.pause_len))):
+            for _ in range(int(rng.integers(*style.pause_len))):  # a hesitation: hold still, hand as it was
                 cmd = servo.command(env.eef_pose(), carrot) if phase.servo else carrot
-            success |= _act(env, cmd, phase.gripper, style.noise * phase.noise_scale, rng, record)
+                success |= _act(env, cmd, grip, style.noise * phase.noise_scale, rng, record)
         while steps < phase.max_steps:
             goal = phase.goal(env)
             carrot = _step_toward(carrot, goal, style.speed * phase.speed, style.rot_speed * phase.speed)
@@ -102,6 +102,7 @@ def run_phases(
                 held += 1
                 if held > phase.hold:
                     break
+        grip = phase.gripper
     return success
 
 
