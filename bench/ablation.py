@@ -99,7 +99,8 @@ def run_cell(env, sources, cfg, n: int, seed: int, ctx=None, stop_after: int | N
             "diversity": path_diversity(paths), "coverage": coverage(paths), "s": time.perf_counter() - t0}
 
 
-def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False) -> dict:
+def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False,
+               methods: tuple[str, ...] = ("d_mimicgen", *VARIANTS)) -> dict:
     from hybridgen.constraints.store import load_stored_program
     from hybridgen.planning import PathPlanner
 
@@ -108,8 +109,11 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extr
     program = load_stored_program(src)
     rows = {}
     base = GenerationConfig(task=task, seed=seed)
-    rows["d_mimicgen"] = run_cell(env, sources, base, attempts, seed)
+    if "d_mimicgen" in methods:
+        rows["d_mimicgen"] = run_cell(env, sources, base, attempts, seed)
     for name, opts in VARIANTS.items():
+        if name not in methods:
+            continue
         ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
         s1cfg = replace(base, transform="grasp_relative", select_src_per_subtask=True, catch_up=HYBRID_CATCH_UP, **opts)
         s1 = run_cell(env, sources, s1cfg, STAGE1_ATTEMPTS * stage1, seed + 1000, ctx, stop_after=stage1)
@@ -134,6 +138,8 @@ def main() -> int:
     p.add_argument("--attempts", type=int, default=100)
     p.add_argument("--stage1", type=int, default=50, help="stage-1 demos (the paper's 50)")
     p.add_argument("--extra", action="store_true", help="also row (e): stage 2 that keeps replanning")
+    p.add_argument("--methods", nargs="+", default=["d_mimicgen", *VARIANTS], choices=["d_mimicgen", *VARIANTS],
+                   help="cells to run (default: all four)")
     p.add_argument("--task", action="append", default=None)
     p.add_argument("--sources", default=None)
     p.add_argument("--seed", type=int, default=0)
@@ -146,14 +152,14 @@ def main() -> int:
     print("-" * len(hdr))
     result = []
     for task in tasks:
-        rows = bench_task(task, src, args.attempts, args.stage1, args.seed, args.extra)
+        rows = bench_task(task, src, args.attempts, args.stage1, args.seed, args.extra, tuple(args.methods))
         for name, r in rows.items():
             s1 = f"{100 * r['stage1_rate']:.1f}" if "stage1_rate" in r else "-"
             pl = f"{r['planner'][1]}/{r['planner'][0]}" if "planner" in r else "-"
             print(f"{task:<10} {name:<12} {100 * r['rate']:>6.1f} {PUBLISHED[task]:>10.1f} {s1:>8} {r['diversity']:>10.3f} "
                   f"{r['coverage']:>8d} {r['s'] / r['attempts']:>6.2f} {pl:>12}", flush=True)
         key = task.replace("square_", "")
-        result.append(f"{key}_hybridgen={rows['a_hybridgen']['rate']:.3f} {key}_mimicgen={rows['d_mimicgen']['rate']:.3f}")
+        result += [f"{key}_{m}={rows[c]['rate']:.3f}" for m, c in (("hybridgen", "a_hybridgen"), ("mimicgen", "d_mimicgen")) if c in rows]
     print("RESULT " + " ".join(result))
     return 0
 
