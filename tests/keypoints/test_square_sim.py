@@ -127,6 +127,10 @@ def test_run_keypoints_command_writes_png_and_json(tmp_path):
         for k in on_disk["keypoints"]:
             assert set(k) >= {"index", "world", "pixel", "body", "body_frame"}
         assert {k["body"] for k in on_disk["keypoints"][1:]} <= {"SquareNut_main", "peg1"}
+        # the offline program's named keypoints placed in the same scene: peg top 10 cm above its origin
+        named = on_disk["bundled"]
+        assert [k["index"] for k in named] == list(range(6)) and named[3]["object"] == "square_peg"
+        assert np.allclose(named[3]["world"], env.object_pose("square_peg")[:3, 3] + [0, 0, 0.1], atol=1e-6)
         assert np.asarray(Image.open(tmp_path / "kp.png")).shape == (128, 128, 3)
         # the body-bound keypoints of seed 3 are recovered from its saved state in another scene
         from hybridgen.keypoints.extract import extract_from_env

@@ -229,8 +229,9 @@ def test_offline_backend_bundled_answer_and_refusals() -> None:
     assert backend.offline and backend.model == "bundled"
     prop = propose_constraints(backend, "square_d1", "pick up the square nut and place it onto the square peg")
     assert prop.program.grasp_keypoints == (1, -1, -1) and prop.program.origin == "offline:bundled"
+    assert propose_constraints(backend, "threading_d0", "x").program.num_stages == 3  # every family has one
     with pytest.raises(VLMError, match="no bundled constraint program"):
-        propose_constraints(backend, "threading_d0", "x")
+        propose_constraints(backend, "no_such_family_d0", "x")
     with pytest.raises(VLMError, match="physics"):
         backend.ask(VLMRequest("video_analysis", "p", (), "square_d0"))
     with pytest.raises(ConfigError, match="one model"):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, KeypointError
 from .annotate import annotate, heatmap_image, save_png
 from .extract import extract_from_env
 from .proposal import ProposalConfig
@@ -48,10 +48,13 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
         env.reset(seed)
         result, obs = extract_from_env(env, camera, height, width, ProposalConfig(bandwidth=bandwidth),
                                        encoder, source_name=f"clip:{encoder.name}" if encoder else None)
+        named = bundled_named_keypoints(env)
     finally:
         if own_env:
             env.close()
     record = {"task": task, "seed": seed, **result.keypoints.to_dict(), "candidates": result.candidates}
+    if named:
+        record["bundled"] = named
     save_png(annotate(obs.rgb, result.keypoints), out_png)
     if heatmap_png is not None and result.heatmap is not None:
         save_png(heatmap_image(result.heatmap), heatmap_png)
@@ -59,6 +62,30 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
         Path(out_json).parent.mkdir(parents=True, exist_ok=True)
         Path(out_json).write_text(json.dumps(record, indent=2))
     return record
+
+
+def bundled_named_keypoints(env) -> list[dict]:  # noqa: ANN001 - a hybridgen.sim SimEnv
+    """The offline program's named keypoints in this scene (empty when the family has none).
+
+    They are what stage 1 plans with under the offline backend; placing each on its body
+    here also checks that every body the key names exists in the task's model.
+    """
+    from ..constraints.bundled import available_families, bundled_keypoints
+
+    family = env.task.family
+    if family not in available_families():
+        return []
+    out = []
+    for k in sorted(bundled_keypoints(family), key=lambda k: k["index"]):
+        name = k["object"]
+        try:
+            frame = env.eef_pose() if name == "end_effector" else env.object_pose(name)
+        except Exception as exc:  # noqa: BLE001 - SimError for a body the model lacks
+            raise KeypointError(f"bundled keypoint {k['index']} ({k.get('name', '')}): {exc}") from None
+        world = frame[:3, :3] @ np.asarray(k["local"], dtype=float) + frame[:3, 3]
+        out.append({"index": int(k["index"]), "object": name, "name": k.get("name", ""),
+                    "body_frame": [float(v) for v in k["local"]], "world": [round(float(v), 6) for v in world]})
+    return out
 
 
 def annotated_scene(first_state, model_xml: str, env) -> np.ndarray:  # noqa: ANN001 - a hybridgen.sim SimEnv
