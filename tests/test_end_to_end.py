@@ -45,11 +45,13 @@ def test_generate_three_successes_then_replay(source_file, tmp_path):
         for name in f["data"]:  # MimicGen's default: one source for the whole episode
             assert len(set(f["data"][name]["src_demo_inds"][()].tolist())) == 1
     env.set_state(SimState(flat=states[0], model_xml=str(xml)))
-    ok = False
-    for a in actions:
+    ok, dev = False, 0.0
+    for t, a in enumerate(actions):
+        dev = max(dev, float(np.abs(env.get_state().flat - states[t]).max()))
         env.step(a)
         ok |= env.is_success()
     assert ok
+    assert dev <= 1e-9  # episodes start as a replay from states[0] does: the replay is exact
     assert main(["inspect", str(out)]) == 0
     assert main(["replay", str(out), "--demo", "1"]) == 0
 

@@ -162,7 +162,10 @@ class SimEnv:
         self._obs = self.env.reset()
         self._place_movable(placements)
         self.env.sim.forward()
-        self._obs = self.env._get_observations(force_update=True)
+        # start every episode exactly as a replay from its stored flat state will: fresh MuJoCo data
+        # and controllers, so `states[0]` + `actions` reproduce the episode (robosuite's reset leaves
+        # solver warm-starts and controller memory that a file cannot carry)
+        self.set_state(SimState(flat=np.array(self.env.sim.get_state().flatten()), model_xml=None), xml=False)
 
     def _separated(self, movable: dict, fixtures: dict) -> bool:
         on_table = [v for n, v in movable.items() if self.task.movable[n].relative_to is None]
