@@ -8,16 +8,17 @@ follows the slide joint; one CLI collect per task whose demo replays to success.
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
 import pytest
 
-from hybridgen.cli import main
-from hybridgen.sim import SimState, make_env
+from hybridgen.sim import make_env
 from hybridgen.sim.checks import DRAWER_OPEN
 from hybridgen.sim.objects.dims import CABINET, HAMMER, MUG
 from hybridgen.sources.collect import EXPERTS
 from hybridgen.tasks import get_task
+
+from scene_helpers import collect_demo, replays_to_success, set_joint
+from scene_helpers import set_free as _set_free, settle as _settle
 
 FAMILIES = ("hammer_cleanup", "mug_cleanup")
 VARIANTS = [f"{f}_d{i}" for f in FAMILIES for i in range(2)]
@@ -46,23 +47,8 @@ def test_drawer_interior_takes_the_objects():
 
 
 # ----------------------------------------------------------------------------- simulator
-def _set_free(env, name: str, pos, yaw: float = 0.0) -> None:
-    joint = env._free_joint(name)
-    env.sim.data.set_joint_qpos(joint, np.concatenate([pos, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]]))
-    env.sim.data.set_joint_qvel(joint, np.zeros(6))
-    env.sim.forward()
-
-
 def _set_drawer(env, opening: float) -> None:
-    joint = env.env.objects["drawer"].joint_name("slide")
-    env.sim.data.set_joint_qpos(joint, opening)
-    env.sim.data.set_joint_qvel(joint, 0.0)
-    env.sim.forward()
-
-
-def _settle(env, n: int = 15) -> None:
-    for _ in range(n):
-        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+    set_joint(env, "drawer", "slide", opening)
 
 
 @pytest.mark.sim
@@ -133,21 +119,9 @@ def test_drawer_slides_and_stops_at_its_range():
 @pytest.mark.parametrize("family", FAMILIES)
 def test_collect_one_demo_replays_to_success(family, tmp_path):
     name = f"{family}_d0"
-    out = tmp_path / f"{name}.hdf5"
-    assert main(["collect", "--task", name, "-n", "1", "--out", str(out), "--seed", "0"]) == 0
-    with h5py.File(out) as f:
-        g = f["data/demo_0"]
-        states, actions, xml = g["states"][()], g["actions"][()], str(g.attrs["model_file"])
-        signals = {k: g[f"datagen_info/subtask_term_signals/{k}"][()] for k in ("open", "grasp")}
+    states, actions, xml, signals = collect_demo(name, tmp_path / f"{name}.hdf5")
     assert signals["open"].max() == 1 and signals["grasp"].max() == 1
-    env = make_env(name)
-    env.set_state(SimState(flat=states[0], model_xml=xml))
-    ok = False
-    for a in actions:
-        env.step(a)
-        ok |= env.is_success()
-    assert ok and env.is_success()
-    env.close()
+    assert replays_to_success(name, states, actions, xml)
 
 
 def test_object_held_only_while_placing():

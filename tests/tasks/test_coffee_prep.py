@@ -8,17 +8,18 @@ drawer-open signals follow the scene; one CLI collect whose demo replays to succ
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
 import pytest
 
-from hybridgen.cli import main
-from hybridgen.sim import SimState, make_env
+from hybridgen.sim import make_env
 from hybridgen.sim.checks import DRAWER_OPEN
 from hybridgen.sim.objects.cabinet import in_interior
 from hybridgen.sim.objects.dims import COFFEE, MUG, POD
 from hybridgen.sources.collect import EXPERTS
 from hybridgen.tasks import get_task
+
+from scene_helpers import collect_demo, replays_to_success
+from scene_helpers import set_free as _set_free, set_joint as _set_joint, settle as _settle
 
 VARIANTS = ["coffee_preparation_d0", "coffee_preparation_d1"]
 
@@ -40,25 +41,6 @@ def test_variants_registered_with_expert_and_notes_ranges():
 
 
 # ----------------------------------------------------------------------------- simulator
-def _set_free(env, name: str, pos, yaw: float = 0.0) -> None:
-    joint = env._free_joint(name)
-    env.sim.data.set_joint_qpos(joint, np.concatenate([pos, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]]))
-    env.sim.data.set_joint_qvel(joint, np.zeros(6))
-    env.sim.forward()
-
-
-def _set_joint(env, obj: str, joint: str, value: float) -> None:
-    full = env.env.objects[obj].joint_name(joint)
-    env.sim.data.set_joint_qpos(full, value)
-    env.sim.data.set_joint_qvel(full, 0.0)
-    env.sim.forward()
-
-
-def _settle(env, n: int = 15) -> None:
-    for _ in range(n):
-        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
-
-
 @pytest.mark.sim
 @pytest.mark.parametrize("name", VARIANTS)
 def test_scene_builds_steps_and_pod_starts_in_the_drawer(name):
@@ -122,20 +104,8 @@ def test_success_signals_and_near_misses():
 @pytest.mark.slow
 def test_collect_one_demo_replays_to_success(tmp_path):
     out = tmp_path / "coffee_preparation_d0.hdf5"
-    assert main(["collect", "--task", "coffee_preparation_d0", "-n", "1", "--out", str(out), "--seed", "0"]) == 0
-    with h5py.File(out) as f:
-        g = f["data/demo_0"]
-        states, actions, xml = g["states"][()], g["actions"][()], str(g.attrs["model_file"])
-        signals = {k: g[f"datagen_info/subtask_term_signals/{k}"][()] for k in ("mug_grasp", "mug_place", "drawer_open", "pod_grasp")}
+    states, actions, xml, signals = collect_demo("coffee_preparation_d0", out)
+    signals = {k: signals[k] for k in ("mug_grasp", "mug_place", "drawer_open", "pod_grasp")}
     firsts = [int(np.argmax(signals[k] > 0)) for k in ("mug_grasp", "mug_place", "drawer_open", "pod_grasp")]
     assert all(signals[k].any() for k in signals) and firsts == sorted(firsts)  # subtasks happen in order
-    env = make_env("coffee_preparation_d0")
-    try:
-        env.set_state(SimState(flat=states[0], model_xml=xml))
-        ok = False
-        for a in actions:
-            env.step(a)
-            ok |= env.is_success()
-        assert ok and env.is_success()
-    finally:
-        env.close()
+    assert replays_to_success("coffee_preparation_d0", states, actions, xml)

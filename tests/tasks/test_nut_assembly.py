@@ -6,14 +6,15 @@ interpenetrate a peg are only posed (the checks read positions), not stepped.
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
 import pytest
 
-from hybridgen.cli import main
-from hybridgen.sim import SimState, make_env
+from hybridgen.sim import make_env
 from hybridgen.sources.collect import EXPERTS
 from hybridgen.tasks import get_task
+
+from scene_helpers import collect_demo, replays_to_success, set_free
+from scene_helpers import settle as _settle
 
 TASK = "nut_assembly_d0"
 REST_Z = 0.82 + 0.01 + 0.002  # table top + nut half height + a hair
@@ -42,15 +43,7 @@ def env():
 
 
 def _set_free(env, name: str, xy, yaw: float = 0.0, z: float = REST_Z) -> None:
-    q = np.array([xy[0], xy[1], z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-    env.sim.data.set_joint_qpos(env._free_joint(name), q)
-    env.sim.data.set_joint_qvel(env._free_joint(name), np.zeros(6))
-    env.sim.forward()
-
-
-def _settle(env, n: int = 15) -> None:
-    for _ in range(n):
-        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+    set_free(env, name, [xy[0], xy[1], z], yaw)
 
 
 @pytest.mark.sim
@@ -97,18 +90,7 @@ def test_success_needs_both_nuts_on_their_pegs(env):
 @pytest.mark.slow
 def test_collect_one_demo_replays_to_success(tmp_path):
     out = tmp_path / f"{TASK}.hdf5"
-    assert main(["collect", "--task", TASK, "-n", "1", "--out", str(out), "--seed", "0"]) == 0
-    with h5py.File(out) as f:
-        g = f["data/demo_0"]
-        states, actions, xml = g["states"][()], g["actions"][()], str(g.attrs["model_file"])
-        signals = {k: g[f"datagen_info/subtask_term_signals/{k}"][()] for k in ("grasp_square", "square_on_peg", "grasp_round")}
+    states, actions, xml, signals = collect_demo(TASK, out)
     firsts = [int(np.flatnonzero(signals[k])[0]) for k in ("grasp_square", "square_on_peg", "grasp_round")]
     assert firsts == sorted(firsts)  # the subtasks happen in order
-    env = make_env(TASK)
-    env.set_state(SimState(flat=states[0], model_xml=xml))
-    ok = False
-    for a in actions:
-        env.step(a)
-        ok |= env.is_success()
-    assert ok and env.is_success()
-    env.close()
+    assert replays_to_success(TASK, states, actions, xml)

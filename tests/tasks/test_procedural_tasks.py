@@ -7,15 +7,16 @@ true for a hand-placed solved scene and false for near misses; one collect per t
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
 import pytest
 
-from hybridgen.cli import main
-from hybridgen.sim import SimState, make_env
+from hybridgen.sim import make_env
 from hybridgen.sim.objects.dims import ASSEMBLY, COFFEE, NEEDLE, POD, TRIPOD
 from hybridgen.sources.collect import EXPERTS
 from hybridgen.tasks import all_tasks, get_task
+
+from scene_helpers import collect_demo, replays_to_success
+from scene_helpers import set_free as _set_free, settle as _settle
 
 VARIANTS = [f"{f}_d{i}" for f in ("threading", "coffee", "three_piece_assembly") for i in range(3)]
 FAMILIES = ("threading", "coffee", "three_piece_assembly")
@@ -42,19 +43,6 @@ def test_ranges_follow_mimicgen_notes():
 
 
 # ----------------------------------------------------------------------------- simulator
-def _set_free(env, name: str, pos, yaw: float = 0.0) -> None:
-    joint = env._free_joint(name)
-    q = np.concatenate([pos, [np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]])
-    env.sim.data.set_joint_qpos(joint, q)
-    env.sim.data.set_joint_qvel(joint, np.zeros(6))
-    env.sim.forward()
-
-
-def _settle(env, n: int = 15) -> None:
-    for _ in range(n):
-        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
-
-
 @pytest.mark.sim
 @pytest.mark.parametrize("name", VARIANTS)
 def test_scene_builds_steps_and_is_not_solved_at_reset(name):
@@ -152,15 +140,5 @@ def test_three_piece_assembled_and_near_misses():
 def test_collect_one_demo_replays_to_success(family, tmp_path):
     name = f"{family}_d0"
     out = tmp_path / f"{name}.hdf5"
-    assert main(["collect", "--task", name, "-n", "1", "--out", str(out), "--seed", "0"]) == 0
-    with h5py.File(out) as f:
-        g = f["data/demo_0"]
-        states, actions, xml = g["states"][()], g["actions"][()], str(g.attrs["model_file"])
-    env = make_env(name)
-    env.set_state(SimState(flat=states[0], model_xml=xml))
-    ok = False
-    for a in actions:
-        env.step(a)
-        ok |= env.is_success()
-    assert ok and env.is_success()
-    env.close()
+    states, actions, xml, _ = collect_demo(name, out)
+    assert replays_to_success(name, states, actions, xml)
