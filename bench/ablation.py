@@ -28,7 +28,7 @@ import numpy as np
 from hybridgen.config import GenerationConfig
 from hybridgen.dataset.hdf5 import DatasetWriter, SourceDemo, load_sources
 from hybridgen.generation.attempt import attempt_seed, run_attempt
-from hybridgen.generation.pipeline import HYBRID_CATCH_UP
+from hybridgen.generation.pipeline import hybrid_generation
 from hybridgen.generation.replan import ReplanContext
 from hybridgen.sim import make_env
 from hybridgen.sources.collect import collect
@@ -115,7 +115,7 @@ def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extr
         if name not in methods:
             continue
         ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
-        s1cfg = replace(base, transform="grasp_relative", select_src_per_subtask=True, catch_up=HYBRID_CATCH_UP, **opts)
+        s1cfg = replace(hybrid_generation(base, opts["selection"]), replan=opts["replan"])
         s1 = run_cell(env, sources, s1cfg, STAGE1_ATTEMPTS * stage1, seed + 1000, ctx, stop_after=stage1)
         s1_sources = [SourceDemo.from_episode(e, f"demo_{i}") for i, e in enumerate(s1["episodes"])] or sources
         s2cfg = replace(s1cfg, replan="none")

@@ -24,6 +24,12 @@ class GenerationConfig:
     demo; HybridGen's grasp-relative transform frees every subtask to pick its own (True).
     ``catch_up``: while carrying an object, repeat a target (at most this many extra steps per
     segment) while the arm lags it by more than ``catch_up_tol`` m (0: MimicGen's open-loop timing).
+    ``max_grasp_drift`` (m) / ``max_grasp_rot`` (deg): with the grasp-relative transform, skip source
+    segments in which the held object moved in the hand by more than this (``None``: use all).
+    ``grt_place_weight``: GRT also adds this times the distance between the target object's pose
+    now and in the source (sources recorded nearby were executed by a similar arm configuration).
+    ``servo``: while holding an object, shift each hand target by this times the object's error
+    from the source's achieved object path (0: open loop, as MimicGen and the paper).
     """
 
     task: str = "square_d0"
@@ -41,6 +47,10 @@ class GenerationConfig:
     select_src_per_subtask: bool = False
     catch_up: int = 0
     catch_up_tol: float = 0.02
+    max_grasp_drift: float | None = None
+    max_grasp_rot: float = 15.0
+    grt_place_weight: float = 0.0
+    servo: float = 0.0
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTION_STRATEGIES:
@@ -55,6 +65,10 @@ class GenerationConfig:
             raise ConfigError(f"top_k={self.top_k}: expected >= 1")
         if self.catch_up < 0 or self.catch_up_tol <= 0:
             raise ConfigError(f"catch_up={self.catch_up}, catch_up_tol={self.catch_up_tol}: expected >= 0 and > 0")
+        if self.max_grasp_drift is not None and (self.max_grasp_drift <= 0 or self.max_grasp_rot <= 0):
+            raise ConfigError(f"max_grasp_drift={self.max_grasp_drift}, max_grasp_rot={self.max_grasp_rot}: expected > 0")
+        if self.grt_place_weight < 0 or self.servo < 0:
+            raise ConfigError(f"grt_place_weight={self.grt_place_weight}, servo={self.servo}: expected >= 0")
         if self.action_noise < 0:
             raise ConfigError(f"action_noise={self.action_noise}: expected >= 0")
         if self.max_attempts is not None and self.max_attempts <= 0:

@@ -67,3 +67,50 @@ def test_one_step_signal_blip_does_not_end_the_subtask():
     d = demo_with_grasp_at(60)
     d.signals["grasp"][30] = 1  # a single-step false contact
     assert signal_boundaries(d, get_task("square_d0")) == [60, 100]
+
+
+def test_extra_distance_is_added_before_ranking():
+    cands = [G.make_pose([x, 0, 0], np.eye(3)) for x in (0.0, 0.1, 0.2)]
+    rng = np.random.default_rng(0)
+    assert select_source("grt", rng, cands, cands[0], top_k=1) == 0
+    assert select_source("grt", rng, cands, cands[0], top_k=1, extra=np.array([0.25, 0.0, 0.5])) == 1
+
+
+def _carried(n: int, slip_at: int | None, slip=(0.03, 0.35)) -> SourceDemo:
+    """A demo whose hand moves along x holding the nut; from ``slip_at`` the nut has slid and turned in the hand."""
+    eef = np.stack([G.make_pose([0.01 * t, 0, 0.1], np.eye(3)) for t in range(n)])
+    grasp = np.stack([G.make_pose([0, 0, -0.02], np.eye(3)) for _ in range(n)])
+    if slip_at is not None:
+        grasp[slip_at:] = G.make_pose([slip[0], 0, -0.02], G.rot_z(slip[1]))
+    nut = eef @ grasp
+    grip = np.ones((n, 1))
+    return SourceDemo("d", np.zeros((n, 7)), np.zeros((n, 3)), "", eef, eef, grip,
+                      {"square_nut": nut, "square_peg": np.repeat(np.eye(4)[None], n, axis=0)}, {})
+
+
+def test_grasp_drift_measures_slip_in_the_hand_and_ignores_open_steps():
+    from hybridgen.generation.transforms import grasp_drift
+
+    rigid = _carried(30, None)
+    assert max(grasp_drift(rigid.eef_pose, rigid.object_poses["square_nut"], rigid.gripper_action[:, 0] > 0)) < 1e-12
+    slipped = _carried(30, 20)
+    dp, da = grasp_drift(slipped.eef_pose, slipped.object_poses["square_nut"], slipped.gripper_action[:, 0] > 0)
+    assert abs(dp - 0.03) < 1e-9 and abs(da - 0.35) < 1e-9
+    open_after = slipped.gripper_action[:, 0] > 0
+    open_after[20:] = False  # released before the object moved: not a slip
+    assert max(grasp_drift(slipped.eef_pose, slipped.object_poses["square_nut"], open_after)) < 1e-12
+
+
+def test_sources_whose_object_slipped_in_the_hand_are_not_selected_while_holding():
+    from dataclasses import replace
+
+    from hybridgen.config import GenerationConfig
+    from hybridgen.generation.attempt import _rigid_sources
+
+    sources = [_carried(30, None), _carried(30, 10), _carried(30, 25, slip=(0.001, 0.5))]
+    segs = [[(0, 5), (5, 30)]] * 3
+    cfg = GenerationConfig(transform="grasp_relative", max_grasp_drift=0.02, max_grasp_rot=15.0)
+    assert _rigid_sources(sources, segs, 1, "square_nut", cfg) == [0]  # slid 3 cm; turned 29 deg
+    assert _rigid_sources(sources, segs, 1, None, cfg) == [0, 1, 2]  # nothing held: no test
+    assert _rigid_sources(sources, segs, 1, "square_nut", replace(cfg, max_grasp_drift=None)) == [0, 1, 2]
+    assert _rigid_sources(sources[1:], segs[1:], 1, "square_nut", cfg) == [0, 1]  # none rigid: keep all

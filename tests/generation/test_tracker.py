@@ -54,3 +54,60 @@ def test_catch_up_repeats_each_lagged_target_once_within_budget():
     assert len(issued) > 10 and abs(arm.pos[0] - 0.4) < abs(_run((0, 0.0))[1].pos[0] - 0.4)
     capped, _ = _run((3, 0.01))
     assert len(capped) == 13  # the budget bounds the extra steps
+
+
+class LaggingHand:
+    """First-order arm (moves ``alpha`` of the way to its target per step) holding an object
+    that sits ``bias`` off where the hand's grasp estimate says it is."""
+
+    def __init__(self, alpha: float, bias: np.ndarray):
+        self.pos, self.alpha, self.bias, self.goal = np.zeros(3), alpha, bias, np.zeros(3)
+
+    def eef_pose(self) -> np.ndarray:
+        return G.make_pose(self.pos, np.eye(3))
+
+    def object_pose(self, name: str) -> np.ndarray:
+        return G.make_pose(self.pos + self.bias, np.eye(3))
+
+    def target_to_action(self, target: np.ndarray, g: float) -> np.ndarray:
+        self.goal = target[:3, 3].copy()
+        return np.zeros(7)
+
+    def step(self) -> None:
+        self.pos = self.pos + self.alpha * (self.goal - self.pos)
+
+
+def _hold(bias, gain: float, gripper: float = 1.0, steps: int = 80) -> np.ndarray:
+    """Object error from the wanted object position after holding one target."""
+    hand = LaggingHand(0.3, np.asarray(bias, dtype=float))
+
+    class Rec:
+        def step(self, action, target=None):
+            hand.step()
+
+    wanted = G.make_pose([0.1, 0.0, 0.0], np.eye(3))
+    targets = np.repeat(wanted[None], steps, axis=0)
+    servo = (gain, targets, "nut") if gain else None
+    _Tracker(hand, Rec(), 0.0, np.random.default_rng(0))(targets, gripper, b"D", (0, 0.0), servo)
+    return hand.object_pose("nut")[:3, 3] - wanted[:3, 3]
+
+
+def test_object_servo_divides_a_held_object_offset_by_one_plus_gain():
+    bias = [0.0, 0.01, 0.0]
+    assert np.allclose(_hold(bias, 0.0), bias, atol=1e-6)  # open loop: the offset stays
+    for gain in (1.0, 2.0):  # P-correction on the object: the residual is bias / (1 + gain)
+        assert np.allclose(_hold(bias, gain), np.asarray(bias) / (1 + gain), atol=1e-6)
+
+
+def test_object_servo_is_off_while_the_gripper_is_open():
+    assert np.allclose(_hold([0.0, 0.01, 0.0], 2.0, gripper=-1.0), [0.0, 0.01, 0.0], atol=1e-6)
+
+
+def test_object_servo_correction_is_clipped():
+    from hybridgen.generation.attempt import SERVO_CLIP, _servo_target
+
+    target = G.make_pose([0.0, 0.0, 0.0], G.axisangle_to_mat([0.0, 0.0, 0.3]))
+    far = _servo_target(target, G.make_pose([0.5, 0, 0], np.eye(3)), np.eye(4), 2.0)
+    near = _servo_target(target, G.make_pose([0.004, 0, 0], np.eye(3)), np.eye(4), 2.0)
+    assert abs(far[0, 3] - 2.0 * SERVO_CLIP) < 1e-12 and abs(near[0, 3] - 0.008) < 1e-12
+    assert np.allclose(far[:3, :3], target[:3, :3])  # orientation is left to the transform

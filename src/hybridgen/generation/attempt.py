@@ -20,7 +20,7 @@ from ..sim.env import SimEnv
 from .replan import ReplanContext, plan_run
 from .segments import subtask_segments
 from .selection import select_source
-from .transforms import grasp_relative, object_centric, relative_grasp
+from .transforms import grasp_drift, grasp_relative, object_centric, relative_grasp
 
 
 @dataclass
@@ -43,6 +43,7 @@ class Segment:
     labels: np.ndarray  # (n,) S1
     source: int
     held: str | None
+    held_path: np.ndarray | None = None  # (n, 4, 4) the source's achieved held-object poses, carried into the scene
 
 
 def attempt_seed(base_seed: int, index: int) -> int:
@@ -63,17 +64,21 @@ def choose_segment(
     sub = env.task.subtasks[k]
     held = env.task.held_in(k)
     ref_now = env.object_pose(sub.object_ref)
-    starts = [segments[i][k][0] for i in range(len(sources))]
+    pool = _rigid_sources(sources, segments, k, held, cfg) if source is None else []
+    extra = None
+    starts = {i: segments[i][k][0] for i in pool}
     if cfg.selection == "nearest_robot":
-        cands = [sources[i].eef_pose[s] for i, s in enumerate(starts)]
+        cands = [sources[i].eef_pose[s] for i, s in starts.items()]
         current = env.eef_pose()
     elif cfg.selection == "grt" and held:
-        cands = [relative_grasp(sources[i].object_poses[sub.object_ref][s], sources[i].object_poses[held][s]) for i, s in enumerate(starts)]
+        cands = [relative_grasp(sources[i].object_poses[sub.object_ref][s], sources[i].object_poses[held][s]) for i, s in starts.items()]
         current = relative_grasp(ref_now, env.object_pose(held))
+        if cfg.grt_place_weight > 0:  # also prefer sources recorded where the target object is now
+            extra = [cfg.grt_place_weight * G.pose_distance(sources[i].object_poses[sub.object_ref][s], ref_now) for i, s in starts.items()]
     else:
-        cands = [sources[i].object_poses[sub.object_ref][s] for i, s in enumerate(starts)]
+        cands = [sources[i].object_poses[sub.object_ref][s] for i, s in starts.items()]
         current = ref_now
-    i = select_source(cfg.selection, rng, cands, current, cfg.top_k) if source is None else source
+    i = pool[select_source(cfg.selection, rng, cands, current, cfg.top_k, extra)] if source is None else source
     s, e = segments[i][k]
     src = sources[i]
     if cfg.transform == "grasp_relative" and held:
@@ -81,9 +86,26 @@ def choose_segment(
             src.target_pose[s:e], src.eef_pose[s], src.object_poses[held][s], src.object_poses[sub.object_ref][s],
             ref_now, env.eef_pose(), env.object_pose(held),
         )
+        held_path = object_centric(src.object_poses[held][s:e], src.object_poses[sub.object_ref][s], ref_now)
     else:
         targets = object_centric(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
-    return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held)
+        held_path = None
+    return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path)
+
+
+def _rigid_sources(sources: list[SourceDemo], segments, k: int, held: str | None, cfg: GenerationConfig) -> list[int]:
+    """Sources whose segment ``k`` keeps the held object rigid in the hand (all, if none does or no check)."""
+    everyone = list(range(len(sources)))
+    if cfg.max_grasp_drift is None or cfg.transform != "grasp_relative" or not held:
+        return everyone
+    keep = []
+    for i in everyone:
+        s, e = segments[i][k]
+        src = sources[i]
+        dp, da = grasp_drift(src.eef_pose[s:e], src.object_poses[held][s:e], src.gripper_action[s:e, 0] > 0)
+        if dp <= cfg.max_grasp_drift and np.degrees(da) <= cfg.max_grasp_rot:
+            keep.append(i)
+    return keep or everyone
 
 
 def runs(labels: np.ndarray) -> list[tuple[bytes, int, int]]:
@@ -95,6 +117,23 @@ def runs(labels: np.ndarray) -> list[tuple[bytes, int, int]]:
     return [(bytes(labels[a]), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+SERVO_CLIP = 0.02  # m: the object error the servo acts on is clipped to this (no lunges after a slip)
+
+
+def _servo_target(target: np.ndarray, wanted_obj: np.ndarray, obj_now: np.ndarray, gain: float) -> np.ndarray:
+    """Shift a hand target so the held object moves toward where the source's object actually was.
+
+    Eq. 4 carries commanded poses; the arm lags them differently in the new scene (another arm
+    configuration), and at insertion a few millimetres decide. Adding ``gain`` times the
+    object's position error (clipped to ``SERVO_CLIP``) closes that loop on the object itself.
+    """
+    err = wanted_obj[:3, 3] - obj_now[:3, 3]
+    n = float(np.linalg.norm(err))
+    out = target.copy()
+    out[:3, 3] += gain * err * min(1.0, SERVO_CLIP / max(n, 1e-12))
+    return out
+
+
 class _Tracker:
     """Executes targets with MimicGen's action rule and logs labels beside the recorder."""
 
@@ -102,7 +141,8 @@ class _Tracker:
         self.env, self.rec, self.noise, self.rng = env, rec, noise, rng
         self.labels: list[bytes] = []
 
-    def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: tuple[int, float] = (0, 0.0)) -> None:
+    def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: tuple[int, float] = (0, 0.0),
+                 servo: tuple[float, np.ndarray, str] | None = None) -> None:
         """Track ``targets``. ``catch_up`` = (budget, tol): while the arm is more than ``tol`` m behind
         a target, issue it once more (half speed, at most ``budget`` extra steps), so a lagging arm
         follows the path's shape instead of cutting across it late."""
@@ -110,6 +150,8 @@ class _Tracker:
         budget, t, repeated = catch_up[0], 0, False
         while t < len(targets):
             target, g = targets[t], grip[t]
+            if servo is not None and g > 0:
+                target = _servo_target(target, servo[1][t], self.env.object_pose(servo[2]), servo[0])
             action = self.env.target_to_action(target, g)
             if self.noise > 0:
                 action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
@@ -139,7 +181,8 @@ def execute_segment(
                 hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
                 track(np.concatenate([interp, hold]), last_grip, b"R")
             catch = (cfg.catch_up, cfg.catch_up_tol) if seg.held else (0, 0.0)
-            track(seg.targets[a:b], seg.gripper[a:b], b"D", catch)
+            servo = (cfg.servo, seg.held_path[a:b], seg.held) if cfg.servo and seg.held_path is not None else None
+            track(seg.targets[a:b], seg.gripper[a:b], lab, catch, servo)
         last_target = track.rec.episode.target_pose[-1]
     return last_target
 

@@ -140,7 +140,15 @@ def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) 
         env.close()
 
 
-HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its path (measured: +5 points on square_d1)
+# Execution settings of both HybridGen stages (square_d1 stage 2, 40 seeds, 50-demo stage-1 pool:
+# 24/40 open loop; catch-up 26/40; + rigid-grasp sources, place-aware GRT and the object servo 31/40).
+HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its path
+HYBRID_EXECUTION = dict(catch_up=HYBRID_CATCH_UP, max_grasp_drift=0.02, max_grasp_rot=15.0, grt_place_weight=1.0, servo=2.0)
+
+
+def hybrid_generation(base: GenerationConfig, selection: str = "grt") -> GenerationConfig:
+    """HybridGen's generator on top of ``base``: Eq. 4 transforms, a source per subtask, closed-loop carrying."""
+    return replace(base, transform="grasp_relative", selection=selection, select_src_per_subtask=True, **HYBRID_EXECUTION)
 
 
 def run_pipeline(cfg: RunConfig) -> dict:
@@ -157,7 +165,7 @@ def run_pipeline(cfg: RunConfig) -> dict:
     else:
         analyze_sources(cfg, src)
         ctx = keypoint_context(cfg, run_dir, src)
-        hyb = replace(base, transform="grasp_relative", selection=cfg.selection, select_src_per_subtask=True, catch_up=HYBRID_CATCH_UP)
+        hyb = hybrid_generation(base, cfg.selection)
         s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
         st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
         summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}

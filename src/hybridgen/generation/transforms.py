@@ -45,3 +45,20 @@ def grasp_relative(
     cur_grasp = G.pose_inv(cur_grasped) @ cur_eef  # T_G^E
     src_obj_traj = np.asarray(src_targets) @ src_grasp  # T_W'^G'(t)
     return cur_ref @ G.pose_inv(src_ref) @ src_obj_traj @ cur_grasp
+
+
+def grasp_drift(eef: np.ndarray, grasped: np.ndarray, closed: np.ndarray) -> tuple[float, float]:
+    """Largest change of the grasp T_E^G over the closed-gripper steps, from the first: (m, rad).
+
+    Eq. 4 assumes the held object is rigid in the hand. A source in which it slid or swung
+    (a lucky success) breaks that assumption: its object path cannot be re-created by moving
+    the hand, so such segments are poor sources for the grasp-relative transform.
+    """
+    idx = np.flatnonzero(np.asarray(closed, dtype=bool))
+    if len(idx) < 2:
+        return 0.0, 0.0
+    g = G.pose_inv(np.asarray(eef)[idx]) @ np.asarray(grasped)[idx]
+    dp = np.linalg.norm(g[:, :3, 3] - g[0, :3, 3], axis=1).max()
+    rel = np.einsum("ji,njk->nik", g[0, :3, :3], g[:, :3, :3])
+    cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return float(dp), float(np.arccos(cos).max())
