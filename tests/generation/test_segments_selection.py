@@ -114,3 +114,12 @@ def test_sources_whose_object_slipped_in_the_hand_are_not_selected_while_holding
     assert _rigid_sources(sources, segs, 1, None, cfg) == [0, 1, 2]  # nothing held: no test
     assert _rigid_sources(sources, segs, 1, "square_nut", replace(cfg, max_grasp_drift=None)) == [0, 1, 2]
     assert _rigid_sources(sources[1:], segs[1:], 1, "square_nut", cfg) == [0, 1]  # none rigid: keep all
+
+
+def test_grasp_signal_while_the_gripper_is_open_does_not_end_the_grasp_subtask():
+    d = demo_with_grasp_at(60)
+    d.signals["grasp"][20:30] = 1  # open fingers straddling the handle touch it with both pads
+    d.gripper_action[55:] = 1.0  # the real grasp: commanded closed from step 55
+    assert signal_boundaries(d, get_task("square_d0"))[0] == 60
+    d.gripper_action[:] = 0.0  # no gripper record (e.g. a file without commands): signals as they are
+    assert signal_boundaries(d, get_task("square_d0"))[0] == 20

@@ -20,6 +20,18 @@ def debounce(sig: np.ndarray, min_on: int) -> np.ndarray:
     return out
 
 
+def _closing_mask(demo: SourceDemo, task: TaskSpec, k: int) -> np.ndarray:
+    """Where subtask ``k`` ends by grasping what the next subtask carries, its signal counts only
+    while the gripper is commanded closed: open fingers brushing the object (both pads touching)
+    also fire robosuite's grasp check, and a boundary there puts the approach into the carry."""
+    n = len(demo)
+    nxt = task.held_in(k + 1) if k + 1 < len(task.subtasks) else None
+    closed = np.asarray(demo.gripper_action).reshape(n, -1)[:, 0] > 0
+    if nxt is None or nxt != task.subtasks[k].object_ref or not closed.any():
+        return np.ones(n, dtype=bool)
+    return closed
+
+
 def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = 3) -> list[int]:
     """End index (exclusive) of each subtask, before offsets.
 
@@ -29,13 +41,14 @@ def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = 3) -> list
     ends: list[int] = []
     prev = 0
     n = len(demo)
-    for sub in task.subtasks:
+    for k, sub in enumerate(task.subtasks):
         if sub.term_signal is None:
             ends.append(n)
             continue
         if sub.term_signal not in demo.signals:
             raise SegmentationError(f"{demo.name}: no term signal {sub.term_signal!r}; has {sorted(demo.signals)}")
-        sig = debounce(np.asarray(demo.signals[sub.term_signal]).astype(bool), min_on)
+        sig = np.asarray(demo.signals[sub.term_signal]).astype(bool) & _closing_mask(demo, task, k)
+        sig = debounce(sig, min_on)
         on = np.flatnonzero(sig[prev + 1 :] & ~sig[prev:-1]) + prev + 1
         if len(on) == 0:
             hits = np.flatnonzero(sig[prev:]) + prev
