@@ -7,7 +7,7 @@ the reported generation rate is stage 2's (the stage that produces the dataset).
 the successful demos: mean pairwise distance between end-effector paths (resampled to 50
 points by arc length, metres) and workspace coverage (distinct 2 cm voxels visited).
 
-    python bench/ablation.py --attempts 100 [--stage1 50] [--task square_d1 ...] [--extra]
+    python bench/ablation.py --attempts 100 [--stage1 50] [--task square_d1 ...] [--jobs 2] [--extra]
 
 Last line: RESULT d0_hybridgen=<rate> d0_mimicgen=<rate> d1_hybridgen=... d2_mimicgen=<rate>
 """
@@ -99,38 +99,68 @@ def run_cell(env, sources, cfg, n: int, seed: int, ctx=None, stop_after: int | N
             "diversity": path_diversity(paths), "coverage": coverage(paths), "s": time.perf_counter() - t0}
 
 
-def bench_task(task: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False,
-               methods: tuple[str, ...] = ("d_mimicgen", *VARIANTS)) -> dict:
+def run_method(task: str, method: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False) -> dict[str, dict]:
+    """One method's cell(s) on one task; for (a)-(c), stage 1 from the sources, then stage 2 from its demos."""
     from hybridgen.constraints.store import load_stored_program
     from hybridgen.planning import PathPlanner
 
     env = make_env(task)
     sources = load_sources(src)
-    program = load_stored_program(src)
-    rows = {}
     base = GenerationConfig(task=task, seed=seed)
-    if "d_mimicgen" in methods:
-        rows["d_mimicgen"] = run_cell(env, sources, base, attempts, seed)
-    for name, opts in VARIANTS.items():
-        if name not in methods:
-            continue
+    if method == "d_mimicgen":
+        rows = {method: run_cell(env, sources, base, attempts, seed)}
+    else:
+        opts = VARIANTS[method]
+        program = load_stored_program(src)
         ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
         s1cfg = replace(hybrid_generation(base, opts["selection"]), replan=opts["replan"])
         s1 = run_cell(env, sources, s1cfg, STAGE1_ATTEMPTS * stage1, seed + 1000, ctx, stop_after=stage1)
         s1_sources = [SourceDemo.from_episode(e, f"demo_{i}") for i, e in enumerate(s1["episodes"])] or sources
-        s2cfg = replace(s1cfg, replan="none")
-        row = run_cell(env, s1_sources, s2cfg, attempts, seed)
-        row["stage1_rate"] = s1["rate"]
-        row["stage1_s"] = s1["s"]
-        row["planner"] = (ctx.calls, ctx.failures)
-        rows[name] = row
+        row = run_cell(env, s1_sources, replace(s1cfg, replan="none"), attempts, seed)
+        row.update(stage1_rate=s1["rate"], stage1_s=s1["s"], planner=(ctx.calls, ctx.failures))
+        rows = {method: row}
         for key, parent in EXTRA.items():
-            if extra and parent == name:
+            if extra and parent == method:
                 rows[key] = run_cell(env, s1_sources, s1cfg, attempts, seed, ctx)
-                rows[key]["stage1_rate"] = s1["rate"]
-                rows[key]["planner"] = (ctx.calls, ctx.failures)
+                rows[key].update(stage1_rate=s1["rate"], planner=(ctx.calls, ctx.failures))
     env.close()
+    for r in rows.values():
+        r.pop("episodes", None)  # diversity is computed; keep what crosses process boundaries small
     return rows
+
+
+def _unit(args: tuple) -> tuple[str, dict[str, dict]]:
+    return args[0], run_method(*args)
+
+
+def run_all(tasks: list[str], methods: list[str], src: Path, attempts: int, stage1: int, seed: int, extra: bool,
+            jobs: int, on_row) -> dict[str, dict[str, dict]]:
+    """Every (task, method) cell, ``jobs`` processes at a time; ``on_row`` sees each as it finishes."""
+    # the two-stage cells are the long ones: start them first so the pool drains evenly
+    units = [(t, m, src, attempts, stage1, seed, extra) for m in sorted(methods, key=lambda m: m == "d_mimicgen") for t in tasks]
+    out: dict[str, dict[str, dict]] = {t: {} for t in tasks}
+    if jobs <= 1:
+        done = map(_unit, units)
+    else:
+        import multiprocessing as mp
+
+        pool = mp.get_context("fork").Pool(jobs, maxtasksperchild=1)
+        done = pool.imap_unordered(_unit, units)
+    for task, rows in done:
+        for name, r in rows.items():
+            out[task][name] = r
+            on_row(task, name, r)
+    if jobs > 1:
+        pool.close()
+        pool.join()
+    return out
+
+
+def _row(task: str, name: str, r: dict) -> str:
+    s1 = f"{100 * r['stage1_rate']:.1f}" if "stage1_rate" in r else "-"
+    pl = f"{r['planner'][1]}/{r['planner'][0]}" if "planner" in r else "-"
+    return (f"{task:<10} {name:<12} {100 * r['rate']:>6.1f} {PUBLISHED[task]:>10.1f} {s1:>8} {r['diversity']:>10.3f} "
+            f"{r['coverage']:>8d} {r['s'] / r['attempts']:>6.2f} {pl:>12}")
 
 
 def main() -> int:
@@ -143,23 +173,32 @@ def main() -> int:
     p.add_argument("--task", action="append", default=None)
     p.add_argument("--sources", default=None)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=1, help="processes; cells (task x method) run in parallel")
     args = p.parse_args()
     tasks = args.task or ["square_d0", "square_d1", "square_d2"]
     src = sources_with_analysis(args.sources, args.seed)
     print(f"sources: {src} (10 square_d0 demos, offline analysis); {args.attempts} attempts per cell; stage 1: {args.stage1} demos")
     hdr = f"{'task':<10} {'method':<12} {'gen %':>6} {'MG paper %':>10} {'stage1 %':>8} {'path div m':>10} {'coverage':>8} {'s/att':>6} {'planner fail':>12}"
     print(hdr)
+    print("-" * len(hdr), flush=True)
+    t0 = time.perf_counter()
+    out = run_all(tasks, args.methods, src, args.attempts, args.stage1, args.seed, args.extra, args.jobs,
+                  lambda t, n, r: print(_row(t, n, r), flush=True))
+    print(f"\nall cells, task order ({time.perf_counter() - t0:.0f} s wall, {args.jobs} processes):")
+    print(hdr)
     print("-" * len(hdr))
     result = []
     for task in tasks:
-        rows = bench_task(task, src, args.attempts, args.stage1, args.seed, args.extra, tuple(args.methods))
-        for name, r in rows.items():
-            s1 = f"{100 * r['stage1_rate']:.1f}" if "stage1_rate" in r else "-"
-            pl = f"{r['planner'][1]}/{r['planner'][0]}" if "planner" in r else "-"
-            print(f"{task:<10} {name:<12} {100 * r['rate']:>6.1f} {PUBLISHED[task]:>10.1f} {s1:>8} {r['diversity']:>10.3f} "
-                  f"{r['coverage']:>8d} {r['s'] / r['attempts']:>6.2f} {pl:>12}", flush=True)
+        rows = out[task]
+        for name in ("a_hybridgen", "b_no_vlm", "c_random", "d_mimicgen", *EXTRA):
+            if name in rows:
+                print(_row(task, name, rows[name]))
         key = task.replace("square_", "")
         result += [f"{key}_{m}={rows[c]['rate']:.3f}" for m, c in (("hybridgen", "a_hybridgen"), ("mimicgen", "d_mimicgen")) if c in rows]
+        if "a_hybridgen" in rows and "d_mimicgen" in rows:
+            a, d = rows["a_hybridgen"], rows["d_mimicgen"]
+            print(f"{task:<10} (a)-(d): {100 * (a['rate'] - d['rate']):+.1f} points, coverage {100 * (a['coverage'] / max(d['coverage'], 1) - 1):+.0f} %, "
+                  f"path diversity {100 * (a['diversity'] / d['diversity'] - 1):+.0f} %")
     print("RESULT " + " ".join(result))
     return 0
 
