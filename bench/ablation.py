@@ -28,7 +28,7 @@ import numpy as np
 from hybridgen.config import GenerationConfig
 from hybridgen.dataset.hdf5 import DatasetWriter, SourceDemo, load_sources
 from hybridgen.generation.attempt import attempt_seed, run_attempt
-from hybridgen.generation.pipeline import hybrid_generation
+from hybridgen.generation.pipeline import hybrid_generation, hybrid_planner
 from hybridgen.generation.replan import ReplanContext
 from hybridgen.sim import make_env
 from hybridgen.sources.collect import collect
@@ -102,7 +102,6 @@ def run_cell(env, sources, cfg, n: int, seed: int, ctx=None, stop_after: int | N
 def run_method(task: str, method: str, src: Path, attempts: int, stage1: int, seed: int, extra: bool = False) -> dict[str, dict]:
     """One method's cell(s) on one task; for (a)-(c), stage 1 from the sources, then stage 2 from its demos."""
     from hybridgen.constraints.store import load_stored_program
-    from hybridgen.planning import PathPlanner
 
     env = make_env(task)
     sources = load_sources(src)
@@ -112,7 +111,7 @@ def run_method(task: str, method: str, src: Path, attempts: int, stage1: int, se
     else:
         opts = VARIANTS[method]
         program = load_stored_program(src)
-        ctx = ReplanContext.from_bundled("square", program, PathPlanner() if opts["replan"] == "planner" else None)
+        ctx = ReplanContext.from_bundled("square", program, hybrid_planner() if opts["replan"] == "planner" else None)
         s1cfg = replace(hybrid_generation(base, opts["selection"]), replan=opts["replan"])
         s1 = run_cell(env, sources, s1cfg, STAGE1_ATTEMPTS * stage1, seed + 1000, ctx, stop_after=stage1)
         s1_sources = [SourceDemo.from_episode(e, f"demo_{i}") for i, e in enumerate(s1["episodes"])] or sources

@@ -103,11 +103,33 @@ def test_free_segment_is_the_straight_line(box_scene):
     assert np.allclose(res.poses[:, 2, 3], 0.55)
 
 
+def _mid_offsets(results) -> np.ndarray:
+    """Each path's midpoint (by sample index) minus the straight line's midpoint."""
+    mid = 0.5 * (START[:3, 3] + GOAL[:3, 3])
+    return np.stack([r.poses[len(r.poses) // 2, :3, 3] - mid for r in results])
+
+
+def test_explore_gives_different_feasible_paths_per_seed(box_scene):
+    seeds = range(4)
+    plain = [PathPlanner().plan(START, GOAL, box_scene, seed=s) for s in seeds]
+    explored = [PathPlanner(PlannerConfig(explore=0.1)).plan(START, GOAL, box_scene, seed=s) for s in seeds]
+    for r in plain + explored:
+        assert r.success, r.reason
+        assert r.min_clearance >= 0.0 and np.allclose(r.poses[-1], GOAL)
+    spread = lambda rs: np.linalg.norm(_mid_offsets(rs) - _mid_offsets(rs).mean(0), axis=1).mean()  # noqa: E731
+    assert spread(plain) < 0.005  # without exploration the seed hardly matters: one optimum
+    assert spread(explored) > 0.02  # with it, each seed keeps its own detour around the box
+    again = PathPlanner(PlannerConfig(explore=0.1)).plan(START, GOAL, box_scene, seed=2)
+    assert np.array_equal(again.poses, explored[2].poses)  # still a function of the seed
+
+
 def test_bad_input_raises():
     with pytest.raises(ConfigError):
         PlannerConfig(solver="cobyla")
     with pytest.raises(ConfigError):
         PlannerConfig(w_path=-1)
+    with pytest.raises(ConfigError, match="explore"):
+        PlannerConfig(explore=-0.1)
     with pytest.raises(PlanningError):
         PathPlanner().plan(np.eye(3), GOAL, None)
 

@@ -120,9 +120,7 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
     program = load_stored_program(src)
     planner = None
     if not cfg.no_vlm:
-        from ..planning import PathPlanner
-
-        planner = PathPlanner()
+        planner = hybrid_planner()
     if program is not None and program.origin.startswith("offline"):
         return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
     rec = json.loads(kp_json.read_text())
@@ -144,6 +142,19 @@ def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) 
 # 24/40 open loop; catch-up 26/40; + rigid-grasp sources, place-aware GRT and the object servo 31/40).
 HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its path
 HYBRID_EXECUTION = dict(catch_up=HYBRID_CATCH_UP, max_grasp_drift=0.02, max_grasp_rot=15.0, grt_place_weight=1.0, servo=2.0)
+
+
+# Stage 1's planner starts each solve from a seeded random detour (scale in m) instead of the best
+# straight-line guess. Stage 1 on the ablation's sources and seeds, 0 -> 0.2: square_d0 (30 attempts) 29/30 both,
+# path diversity 0.095 -> 0.116 m, coverage 994 -> 1224 voxels; square_d2 (40) 0.1 -> 0.2: 25 -> 24/40, coverage +8 %.
+HYBRID_EXPLORE = 0.2
+
+
+def hybrid_planner():
+    """The path planner of HybridGen's stage 1."""
+    from ..planning import PathPlanner, PlannerConfig
+
+    return PathPlanner(PlannerConfig(explore=HYBRID_EXPLORE))
 
 
 def hybrid_generation(base: GenerationConfig, selection: str = "grt") -> GenerationConfig:

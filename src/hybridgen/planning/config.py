@@ -62,12 +62,16 @@ class PlannerConfig:
     constraint_tol: float = 1e-2  # a path-constraint cost <= this counts as satisfied
     goal_pos_tol: float = 0.005  # m
     goal_rot_tol: float = 0.0524  # rad (3 deg)
+    # diversity: try a seeded random detour of this scale (m) before the straight line (0: shortest path first)
+    explore: float = 0.0
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver={self.solver!r}: expected one of {SOLVERS}")
         if self.sdf_backend not in SDF_BACKENDS:
             raise ConfigError(f"sdf_backend={self.sdf_backend!r}: expected one of {SDF_BACKENDS}")
+        if self.explore < 0:
+            raise ConfigError(f"explore={self.explore}: expected >= 0 (m)")
         for name in ("w_path", "w_collision", "w_length", "w_ik"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name}={getattr(self, name)}: weights must be >= 0")

@@ -258,6 +258,15 @@ def _initial_guesses(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generato
     return guesses
 
 
+def _detour(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generator) -> np.ndarray:
+    """An arc off the straight line: Gaussian offset (``cfg.explore`` m per axis, upward), largest mid-path."""
+    offset = rng.normal(0.0, cfg.explore, 3)
+    offset[2] = abs(offset[2])
+    x = np.zeros((prob.n_ctrl, 6))
+    x[:, :3] = np.sin(np.pi * prob.fracs)[:, None] * offset / cfg.pos_scale
+    return np.clip(x.ravel(), -cfg.var_bound, cfg.var_bound)
+
+
 def _local_solve(prob: _Problem, x0: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
     bounds = [(-cfg.var_bound, cfg.var_bound)] * prob.dim
     jac = lambda x: prob.fd_jac(prob.objective, x)  # noqa: E731
@@ -319,6 +328,8 @@ class PathPlanner:
                 return res
         rng = np.random.default_rng(seed)
         guesses = sorted(_initial_guesses(prob, cfg, rng), key=prob.objective)
+        if cfg.explore > 0:  # start from a random detour: the solve keeps its shape where it is feasible
+            guesses.insert(0, _detour(prob, cfg, np.random.default_rng([seed, 1])))
         best, best_key = None, None
         for k, xg in enumerate(guesses[: cfg.max_starts]):
             x = _local_solve(prob, xg, cfg)
