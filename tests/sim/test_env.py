@@ -29,6 +29,33 @@ def test_same_seed_same_scene_and_ranges(env):
     assert np.linalg.norm(peg[:2] - nut[:2]) >= 0.15
 
 
+def test_round_peg_is_out_of_the_scene_and_nuts_land_where_placed():
+    """MimicGen's Square D1/D2 remove the round peg; with it on the table, wide nut ranges dropped
+    nuts onto it (one landed 40 cm away, turned 132 deg) and every transform then aimed at the old pose."""
+    import mujoco
+
+    from hybridgen.generation.attempt import attempt_seed
+
+    env = make_env("square_d2")
+    bid = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_BODY, "peg2")
+    moved = []
+    for i in (107, 127, 131, 175):  # ablation seeds whose nut used to land on the round peg
+        env.reset(attempt_seed(0, i))
+        assert env.mj_data.xpos[bid][0] < -5.0
+        start = env.object_pose("square_nut")
+        for _ in range(10):
+            env.step(env.target_to_action(env.eef_pose(), -1.0))
+        end = env.object_pose("square_nut")
+        moved.append((np.linalg.norm(end[:2, 3] - start[:2, 3]), G.rotation_angle(end[:3, :3], start[:3, :3])))
+    assert max(m[0] for m in moved) < 1e-3 and max(m[1] for m in moved) < np.radians(1.0)
+    xml = env.model_xml()
+    env.close()
+    assert 'name="peg2" pos="-10' in xml  # replays rebuild the same scene
+    d0 = make_env("square_d0")
+    assert abs(d0.mj_data.xpos[mujoco.mj_name2id(d0.mj_model, mujoco.mjtObj.mjOBJ_BODY, "peg2")][0]) < 1.0  # D0 keeps it
+    d0.close()
+
+
 def test_peg_pose_lives_in_model_xml(env):
     env.reset(3)
     peg = env.object_pose("square_peg")[:3, 3]

@@ -94,6 +94,7 @@ class SimEnv:
         kwargs.update(env_kwargs or {})
         self._env_kwargs = kwargs
         self.env = robosuite.make(task.env_name, **kwargs)
+        self._remove_bodies(task.removed)
         self._obs: dict = self.env.reset()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._xml: str | None = None
@@ -106,6 +107,17 @@ class SimEnv:
         arm = self.env.robots[0].part_controllers["right"]
         self.max_dpos = float(np.asarray(arm.output_max)[0])
         self.max_drot = float(np.asarray(arm.output_max)[3])
+
+    REMOVED_XY = (-10.0, 0.0)  # where removed bodies go (MimicGen sends the round peg to x = -10)
+
+    def _remove_bodies(self, bodies: tuple[str, ...]) -> None:
+        """Move static bodies of the base env off the table; their new pose lives in the model XML."""
+        for body in bodies:
+            bid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, body)
+            if bid < 0:
+                raise SimError(f"task {self.task.name}: removed body {body!r} is not in {self.task.env_name}'s model")
+            self.mj_model.body_pos[bid, :2] = self.REMOVED_XY
+        self._xml = None
 
     # ----------------------------------------------------------------- raw access
     @property

@@ -74,6 +74,7 @@ class TaskSpec:
     horizon: int = 600
     env_kwargs: dict = field(default_factory=dict)
     models: dict[str, str] = field(default_factory=dict)  # logical name -> object model, where they differ
+    removed: tuple[str, ...] = ()  # MuJoCo bodies of the base env moved out of the scene (MimicGen's Square D1/D2: the round peg)
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -100,6 +101,8 @@ class TaskSpec:
                     rng = "fixed " + rng
             lines.append(f"    {name:<14} body {body:<16} {kind:<8} {rng}")
         subs = " -> ".join(f"{s.object_ref}:{s.term_signal or 'end'}" for s in self.subtasks)
+        if self.removed:
+            lines.append(f"    removed from the scene: {', '.join(self.removed)}")
         lines.append(f"    subtasks: {subs}")
         lines.append(f"    success: {self.success}")
         return "\n".join(lines)

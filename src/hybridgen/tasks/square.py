@@ -15,10 +15,13 @@ _SUBTASKS = (
     Subtask("square_nut", "grasp", (10, 20), "grasp the square nut by its handle"),
     Subtask("square_peg", None, (0, 0), "insert the nut onto the square peg"),
 )
+# MimicGen's Square_D1 / D2 move the round peg out of the scene (D0 keeps it, far from the nut's range);
+# left in place it sits inside the wider nut range and a nut dropped onto it lands turned or 40 cm away.
+_ROUND_PEG = ("peg2",)
 _PEG_DEFAULT = Placement(x=(0.23, 0.23), y=(0.10, 0.10), rot=(0.0, 0.0))
 
 
-def _square(name: str, nut: Placement, peg: Placement, min_sep: float) -> TaskSpec:
+def _square(name: str, nut: Placement, peg: Placement, min_sep: float, removed: tuple[str, ...] = ()) -> TaskSpec:
     return TaskSpec(
         name=name,
         family="square",
@@ -33,6 +36,7 @@ def _square(name: str, nut: Placement, peg: Placement, min_sep: float) -> TaskSp
         grasped={"square_peg": "square_nut"},
         min_separation=min_sep,
         horizon=500,
+        removed=removed,
     )
 
 
@@ -48,11 +52,13 @@ SQUARE_TASKS = (
         Placement(x=(-0.115, 0.115), y=(-0.255, 0.255), rot=(0.0, 2 * np.pi)),
         Placement(x=(-0.1, 0.3), y=(-0.2, 0.2), rot=(0.0, 0.0)),
         0.15,
+        _ROUND_PEG,
     ),
     _square(
         "square_d2",
         Placement(x=(-0.25, 0.25), y=(-0.25, 0.25), rot=(0.0, 2 * np.pi)),
         Placement(x=(-0.25, 0.25), y=(-0.25, 0.25), rot=(0.0, np.pi / 2)),
         0.15,
+        _ROUND_PEG,
     ),
 )
