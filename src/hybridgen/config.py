@@ -30,6 +30,9 @@ class GenerationConfig:
     now and in the source (sources recorded nearby were executed by a similar arm configuration).
     ``servo``: while holding an object, shift each hand target by this times the object's error
     from the source's achieved object path (0: open loop, as MimicGen and the paper).
+    ``grasp_consensus`` (m): for a subtask that ends by grasping what the next one carries, skip
+    sources whose hand-in-object position at the close is farther than this from every other
+    source's (a stage-1 success that closed on the tip of a handle is a lucky outlier; None: use all).
     """
 
     task: str = "square_d0"
@@ -51,6 +54,7 @@ class GenerationConfig:
     max_grasp_rot: float = 15.0
     grt_place_weight: float = 0.0
     servo: float = 0.0
+    grasp_consensus: float | None = None
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTION_STRATEGIES:
@@ -69,6 +73,8 @@ class GenerationConfig:
             raise ConfigError(f"max_grasp_drift={self.max_grasp_drift}, max_grasp_rot={self.max_grasp_rot}: expected > 0")
         if self.grt_place_weight < 0 or self.servo < 0:
             raise ConfigError(f"grt_place_weight={self.grt_place_weight}, servo={self.servo}: expected >= 0")
+        if self.grasp_consensus is not None and self.grasp_consensus <= 0:
+            raise ConfigError(f"grasp_consensus={self.grasp_consensus}: expected > 0 (m) or None")
         if self.action_noise < 0:
             raise ConfigError(f"action_noise={self.action_noise}: expected >= 0")
         if self.max_attempts is not None and self.max_attempts <= 0:

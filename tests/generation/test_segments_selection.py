@@ -123,3 +123,29 @@ def test_grasp_signal_while_the_gripper_is_open_does_not_end_the_grasp_subtask()
     assert signal_boundaries(d, get_task("square_d0"))[0] == 60
     d.gripper_action[:] = 0.0  # no gripper record (e.g. a file without commands): signals as they are
     assert signal_boundaries(d, get_task("square_d0"))[0] == 20
+
+
+def _grasping(offset_x: float, close_at: int = 20, n: int = 30) -> SourceDemo:
+    """A demo whose hand closes at ``close_at`` with its centre ``offset_x`` m from the nut's origin."""
+    nut = np.repeat(G.make_pose([0.1, 0.2, 0.0], G.rot_z(0.7))[None], n, axis=0)
+    eef = nut @ G.make_pose([offset_x, 0, 0], np.eye(3))
+    grip = -np.ones((n, 1))
+    grip[close_at:] = 1.0
+    return SourceDemo("d", np.zeros((n, 7)), np.zeros((n, 3)), "", eef, eef, grip,
+                      {"square_nut": nut, "square_peg": np.repeat(np.eye(4)[None], n, axis=0)}, {})
+
+
+def test_grasp_consensus_drops_isolated_grasps_and_keeps_modes():
+    from hybridgen.generation.attempt import close_offset, consensus_grasp_sources
+
+    src = _grasping(0.055, close_at=12)
+    assert np.allclose(close_offset(src, (0, 30), "square_nut"), [0.055, 0, 0], atol=1e-12)  # in the nut's frame
+    # two modes (handle at 5.5 cm, a second way of holding at 2 cm) and one lucky tip grasp at 7.5 cm
+    sources = [_grasping(x) for x in (0.055, 0.057, 0.054, 0.020, 0.022, 0.075)]
+    segs = [[(0, 30), (30, 30)]] * len(sources)
+    pool = list(range(len(sources)))
+    assert consensus_grasp_sources(sources, segs, 0, "square_nut", pool, 0.005) == [0, 1, 2, 3, 4]
+    assert consensus_grasp_sources(sources, segs, 0, None, pool, 0.005) == pool  # nothing grasped next
+    assert consensus_grasp_sources(sources[3:], segs[3:], 0, "square_nut", [0, 2], 0.005) == [0, 2]  # too few to judge
+    lone = [_grasping(x) for x in (0.02, 0.04, 0.06)]
+    assert consensus_grasp_sources(lone, segs[:3], 0, "square_nut", [0, 1, 2], 0.005) == [0, 1, 2]  # no neighbours: all

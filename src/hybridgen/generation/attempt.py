@@ -65,6 +65,8 @@ def choose_segment(
     held = env.task.held_in(k)
     ref_now = env.object_pose(sub.object_ref)
     pool = _rigid_sources(sources, segments, k, held, cfg) if source is None else []
+    if pool and cfg.grasp_consensus is not None and k + 1 < len(env.task.subtasks) and not held:
+        pool = consensus_grasp_sources(sources, segments, k, env.task.held_in(k + 1), pool, cfg.grasp_consensus)
     extra = None
     starts = {i: segments[i][k][0] for i in pool}
     if cfg.selection == "nearest_robot":
@@ -106,6 +108,29 @@ def _rigid_sources(sources: list[SourceDemo], segments, k: int, held: str | None
         if dp <= cfg.max_grasp_drift and np.degrees(da) <= cfg.max_grasp_rot:
             keep.append(i)
     return keep or everyone
+
+
+def close_offset(src: SourceDemo, seg: tuple[int, int], obj: str) -> np.ndarray:
+    """The hand's position in ``obj``'s frame when the gripper first closes in ``seg`` (its end if never)."""
+    s, e = seg
+    closed = np.flatnonzero(src.gripper_action[s:e, 0] > 0)
+    t = s + int(closed[0]) if len(closed) else e - 1
+    return (G.pose_inv(src.object_poses[obj][t]) @ src.eef_pose[t])[:3, 3]
+
+
+def consensus_grasp_sources(sources: list[SourceDemo], segments, k: int, obj: str | None, pool: list[int], tol: float) -> list[int]:
+    """Sources in ``pool`` whose grasp of ``obj`` at the end of subtask ``k`` has a neighbour within ``tol`` m.
+
+    Grasps come in modes (one per way of holding the object), each shared by the stage-1 demos
+    derived from one human demo; an isolated grasp is one that worked by luck. All of ``pool``
+    if nothing is grasped, fewer than three sources, or no grasp has a neighbour.
+    """
+    if obj is None or len(pool) < 3:
+        return pool
+    p = np.stack([close_offset(sources[i], segments[i][k], obj) for i in pool])
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.diag(np.full(len(pool), np.inf))
+    keep = [i for i, row in zip(pool, d) if row.min() <= tol]
+    return keep or pool
 
 
 def runs(labels: np.ndarray) -> list[tuple[bytes, int, int]]:
