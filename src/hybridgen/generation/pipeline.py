@@ -144,10 +144,11 @@ HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its p
 HYBRID_EXECUTION = dict(catch_up=HYBRID_CATCH_UP, max_grasp_drift=0.02, max_grasp_rot=15.0, grt_place_weight=1.0, servo=2.0)
 
 
-# Stage 1's planner starts each solve from a seeded random detour (scale in m) instead of the best
-# straight-line guess. Stage 1 on the ablation's sources and seeds, 0 -> 0.2: square_d0 (30 attempts) 29/30 both,
-# path diversity 0.095 -> 0.116 m, coverage 994 -> 1224 voxels; square_d2 (40) 0.1 -> 0.2: 25 -> 24/40, coverage +8 %.
-HYBRID_EXPLORE = 0.2
+# Stage 1's planner could start each solve from a seeded random detour (PlannerConfig.explore, m). On the
+# ablation's sources, 0.2 raised square_d0 stage-1 path diversity 0.095 -> 0.116 m at equal stage-1 success,
+# but stage 2 from such pools did worse: square_d2, 80 held-out seeds, 54/80 (0.2) and 56/80 (0.2 only with
+# the hand free) vs 64/80 (0). Off.
+HYBRID_EXPLORE = 0.0
 
 
 def hybrid_planner():
