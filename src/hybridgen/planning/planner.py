@@ -245,12 +245,8 @@ def _initial_guesses(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generato
     d = prob.goal[:3, 3] - prob.start[:3, 3]
     side = np.cross(up, d)
     side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([0.0, 1.0, 0.0])
-    bump = np.sin(np.pi * prob.fracs)[:, None]
     guesses = [np.zeros(prob.dim)]
-    for offset in (0.1 * up, 0.2 * up, 0.1 * side, -0.1 * side, 0.3 * up):
-        x = np.zeros((prob.n_ctrl, 6))
-        x[:, :3] = bump * offset / cfg.pos_scale
-        guesses.append(x.ravel())
+    guesses += [_arc(prob, cfg, offset) for offset in (0.1 * up, 0.2 * up, 0.1 * side, -0.1 * side, 0.3 * up)]
     for _ in range(cfg.num_random_starts):
         x = rng.normal(0.0, 1.0, (prob.n_ctrl, 6))
         x[:, 3:] *= 0.2  # small rotation noise: orientation detours are rarely needed
@@ -258,13 +254,18 @@ def _initial_guesses(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generato
     return guesses
 
 
-def _detour(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generator) -> np.ndarray:
-    """An arc off the straight line: Gaussian offset (``cfg.explore`` m per axis, upward), largest mid-path."""
-    offset = rng.normal(0.0, cfg.explore, 3)
-    offset[2] = abs(offset[2])
+def _arc(prob: _Problem, cfg: PlannerConfig, offset: np.ndarray) -> np.ndarray:
+    """Decision variables bending the straight line by ``offset`` (m), most at mid-path."""
     x = np.zeros((prob.n_ctrl, 6))
     x[:, :3] = np.sin(np.pi * prob.fracs)[:, None] * offset / cfg.pos_scale
-    return np.clip(x.ravel(), -cfg.var_bound, cfg.var_bound)
+    return x.ravel()
+
+
+def _detour(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generator) -> np.ndarray:
+    """A random arc: Gaussian offset (``cfg.explore`` m per axis, upward)."""
+    offset = rng.normal(0.0, cfg.explore, 3)
+    offset[2] = abs(offset[2])
+    return np.clip(_arc(prob, cfg, offset), -cfg.var_bound, cfg.var_bound)
 
 
 def _local_solve(prob: _Problem, x0: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
