@@ -117,7 +117,6 @@ class SimEnv:
             if bid < 0:
                 raise SimError(f"task {self.task.name}: removed body {body!r} is not in {self.task.env_name}'s model")
             self.mj_model.body_pos[bid, :2] = self.REMOVED_XY
-        self._xml = None
 
     # ----------------------------------------------------------------- raw access
     @property
