@@ -16,9 +16,9 @@ from .. import geometry as G
 from ..config import GenerationConfig
 from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
+from ..segmentation.boundaries import subtask_segments
 from ..sim.env import SimEnv
 from .replan import ReplanContext, plan_run
-from .segments import subtask_segments
 from .selection import select_source
 from .transforms import grasp_drift, grasp_relative, object_centric, relative_grasp
 

@@ -149,7 +149,7 @@ def source_segments(
     ``key`` the keypoint key (``bundled_keypoints(family)``). Segments whose start cannot be
     reached by the arm in the new scene are returned too, with a ``note``.
     """
-    from ..generation.segments import subtask_segments
+    from ..segmentation.boundaries import subtask_segments
 
     task = env.task
     sig_name = grasp_signal or next((s.term_signal for s in task.subtasks if s.term_signal), None)

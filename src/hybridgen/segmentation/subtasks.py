@@ -10,6 +10,7 @@ per-family table overrides one subtask where a default does not fit the geometry
 from __future__ import annotations
 
 from ..errors import SegmentationError
+from .boundaries import signal_boundaries
 from .physics import DemoRecord, PhysicsLabelConfig, SubtaskProbe
 
 # family -> {subtask index: contact margin (m)}; empty while every default fits
@@ -18,8 +19,6 @@ FAMILY_MARGINS: dict[str, dict[int, float]] = {}
 
 def subtask_ends(record: DemoRecord, task) -> list[int]:  # noqa: ANN001 - hybridgen.tasks.TaskSpec
     """End step (exclusive) of each subtask from the record's term signals (MimicGen's boundaries)."""
-    from ..generation.segments import signal_boundaries
-
     return signal_boundaries(record, task)
 
 

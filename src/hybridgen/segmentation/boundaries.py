@@ -1,4 +1,8 @@
-"""Subtask boundaries of a source demo (MimicGen): term-signal changes plus random offsets."""
+"""Subtask boundaries of a source demo (MimicGen): term-signal changes plus random offsets.
+
+The offline labeller probes each subtask between these boundaries and generation splits a
+source into the segments it transforms, so both read them from here.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +12,16 @@ from ..dataset.hdf5 import SourceDemo
 from ..errors import SegmentationError
 from ..tasks import TaskSpec
 
+TERM_MIN_ON = 3  # steps a term signal must stay on to end a subtask
 
-def debounce(sig: np.ndarray, min_on: int) -> np.ndarray:
-    """Drop on-runs shorter than ``min_on`` steps (robosuite's contact-based grasp test blips)."""
-    out = sig.copy()
-    padded = np.concatenate([[False], sig, [False]])
+
+def debounce(signal: np.ndarray, min_on: int) -> np.ndarray:
+    """The signal as booleans with 'on' runs shorter than ``min_on`` steps removed.
+
+    robosuite's contact-based grasp test blips: a one-step contact is not a grasp.
+    """
+    out = np.asarray(signal).astype(bool)
+    padded = np.concatenate([[False], out, [False]])
     edges = np.flatnonzero(padded[1:] != padded[:-1])
     for a, b in zip(edges[::2], edges[1::2]):
         if b - a < min_on:
@@ -32,7 +41,7 @@ def _closing_mask(demo: SourceDemo, task: TaskSpec, k: int) -> np.ndarray:
     return closed
 
 
-def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = 3) -> list[int]:
+def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = TERM_MIN_ON) -> list[int]:
     """End index (exclusive) of each subtask, before offsets.
 
     A subtask ends at the first step, after the previous boundary, where its term signal
@@ -76,3 +85,6 @@ def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator 
     if out and out[-1][1] != n:
         out[-1] = (out[-1][0], n)
     return out
+
+
+__all__ = ["TERM_MIN_ON", "debounce", "signal_boundaries", "subtask_segments"]
