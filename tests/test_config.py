@@ -1,25 +1,51 @@
-"""Generation config: bad values are refused with the field and value named."""
+"""Configs: bad values are refused with the field and value named; presets are what they say."""
+
+from dataclasses import fields
 
 import pytest
 
-from hybridgen.config import GenerationConfig
+from hybridgen.config import ExecutionConfig, GenerationConfig
 from hybridgen.errors import ConfigError
-from hybridgen.generation.pipeline import HYBRID_EXECUTION, hybrid_generation
+from hybridgen.generation.pipeline import default_execution, hybrid_generation
 
 
 @pytest.mark.parametrize(
     "field, value",
-    [("servo", -1.0), ("grt_place_weight", -0.5), ("max_grasp_drift", 0.0), ("max_grasp_rot", 0.0), ("catch_up", -1)],
+    [("servo", -1.0), ("grt_place_weight", -0.5), ("max_grasp_drift", 0.0), ("max_grasp_rot", 0.0), ("catch_up", -1),
+     ("grasp_consensus", -0.01)],
 )
-def test_bad_values_name_the_field(field, value):
+def test_bad_execution_values_name_the_field(field, value):
     kwargs = {"max_grasp_drift": 0.02} if field == "max_grasp_rot" else {}
     with pytest.raises(ConfigError, match=f"{field}={value}"):
-        GenerationConfig(**{**kwargs, field: value})
+        ExecutionConfig(**{**kwargs, field: value})
 
 
-def test_defaults_are_mimicgen_and_hybridgen_turns_on_its_execution():
+@pytest.mark.parametrize("field, value", [("num", 0), ("top_k", 0), ("action_noise", -0.1), ("max_attempts", 0),
+                                          ("transform", "warp"), ("replan", "maybe")])
+def test_bad_generation_values_name_the_field(field, value):
+    with pytest.raises(ConfigError, match=f"{field}={value!r}" if isinstance(value, str) else f"{field}={value}"):
+        GenerationConfig(**{field: value})
+
+
+def test_paper_preset_adds_nothing_and_enhanced_turns_every_extra_on():
+    paper, enhanced = ExecutionConfig.preset("paper"), ExecutionConfig.preset("enhanced")
+    assert paper == ExecutionConfig()
+    assert (paper.catch_up, paper.servo, paper.max_grasp_drift, paper.grt_place_weight, paper.grasp_consensus) == (0, 0.0, None, 0.0, None)
+    assert (enhanced.catch_up, enhanced.servo, enhanced.max_grasp_drift, enhanced.grt_place_weight) == (60, 2.0, 0.02, 1.0)
+    with pytest.raises(ConfigError, match="execution='fast'"):
+        ExecutionConfig.preset("fast")
+    assert enhanced.with_overrides(servo=0.0, catch_up=None).servo == 0.0
+    with pytest.raises(ConfigError, match="servoo"):
+        paper.with_overrides(servoo=1.0)
+
+
+def test_defaults_are_mimicgen_and_hybridgen_changes_transform_selection_and_sources():
     base = GenerationConfig(task="square_d1")
-    assert (base.transform, base.servo, base.max_grasp_drift, base.grt_place_weight, base.catch_up) == ("object_centric", 0.0, None, 0.0, 0)
+    assert (base.transform, base.selection, base.select_src_per_subtask, base.execution) == (
+        "object_centric", "nearest_object", False, ExecutionConfig())
     hyb = hybrid_generation(base, "random")
     assert hyb.transform == "grasp_relative" and hyb.selection == "random" and hyb.select_src_per_subtask
-    assert all(getattr(hyb, k) == v for k, v in HYBRID_EXECUTION.items()) and hyb.task == "square_d1"
+    assert hyb.execution == default_execution("hybridgen") and hyb.task == "square_d1"
+    assert hybrid_generation(base, "grt", ExecutionConfig()).execution == ExecutionConfig()
+    assert default_execution("mimicgen") == ExecutionConfig.preset("paper")
+    assert {f.name for f in fields(ExecutionConfig)} >= {"catch_up", "servo", "max_grasp_drift", "grt_place_weight"}

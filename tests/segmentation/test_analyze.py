@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import io
+import pytest
 
 import h5py
 
 from hybridgen.constraints.store import load_stored_program
 from hybridgen.segmentation import read_pose_labels
-from hybridgen.segmentation.analyze import analyze_command, analyze_file, format_table, task_objects
+from hybridgen.errors import ConfigError, TaskError
+from hybridgen.segmentation.analyze import analyze_file, analyze_sources, format_table, task_objects
 from hybridgen.tasks import get_task
 
 from .synth import CLOSE, DESCEND, GRASP_LAG, square_demo, write_source
@@ -37,13 +38,11 @@ def test_analyze_file_offline_writes_labels(tmp_path) -> None:
     assert res[0].detail["subtasks"] == [(0, CLOSE + GRASP_LAG), (CLOSE + GRASP_LAG, 190)]
 
 
-def test_analyze_command_offline(tmp_path) -> None:
+def test_analyze_sources_offline(tmp_path) -> None:
     path = tmp_path / "src.hdf5"
     write_source(path, {"demo_0": square_demo()})
-    out = io.StringIO()
     prog_file = tmp_path / "square_constraints.py"
-    assert analyze_command(path, "square_d2", program_out=prog_file, out=out) == 0
-    text = out.getvalue()
+    text = analyze_sources(path, "square_d2", program_out=prog_file).report()
     assert "demo_0" in text and "offline:bundled with 3 stages" in text
     prog = load_stored_program(path)
     assert prog.num_stages == 3 and prog.origin == "offline:bundled"
@@ -52,12 +51,11 @@ def test_analyze_command_offline(tmp_path) -> None:
         assert f["data/demo_0/datagen_info/pose_labels"].shape == (190,)
 
 
-def test_analyze_command_errors_are_reported(tmp_path) -> None:
+def test_analyze_sources_raises_the_typed_error_that_names_the_value(tmp_path) -> None:
     path = tmp_path / "src.hdf5"
     write_source(path, {"demo_0": square_demo()})
-    out = io.StringIO()
-    assert analyze_command(path, "square_d0", vlm="nonsense", out=out) == 1
-    assert out.getvalue().startswith("error: --vlm 'nonsense'")
-    out = io.StringIO()
-    assert analyze_command(path, "no_such_task", out=out) == 1 and "error:" in out.getvalue()
+    with pytest.raises(ConfigError, match="--vlm 'nonsense'"):
+        analyze_sources(path, "square_d0", vlm="nonsense")
+    with pytest.raises(TaskError, match="no_such_task"):
+        analyze_sources(path, "no_such_task")
     assert load_stored_program(path) is None

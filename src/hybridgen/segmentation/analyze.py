@@ -9,17 +9,18 @@ constraint program in the file's ``data`` attributes, so generation reads one fi
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TextIO
 
 import h5py
 import numpy as np
 
 from ..constraints.store import save_program
-from ..errors import HybridGenError, SegmentationError
+from ..errors import SegmentationError
+from ..sim import make_env
+from ..tasks import get_task
 from ..vlm.backend import VLMBackend
+from ..vlm.registry import make_backend
 from ..vlm.media import INTERPOLATION_FACTOR, Image, Video
 from ..vlm.tasks import analyze_video, propose_constraints
 from .labels import label_summary, labels_from_spans, spans, write_pose_labels
@@ -134,49 +135,47 @@ def format_table(analyses: list[DemoAnalysis]) -> str:
     return "\n".join(rows)
 
 
-def analyze_command(src: str | os.PathLike, task_name: str, *, vlm: str = "offline", model: str | None = None,
+@dataclass(frozen=True)
+class AnalysisResult:
+    """What ``analyze_sources`` labelled and stored."""
+
+    path: str
+    analyses: list[DemoAnalysis]
+    program: object  # hybridgen.constraints.program.ConstraintProgram
+    program_out: str | None = None
+
+    def report(self) -> str:
+        """The span table and where the labels and the program were stored."""
+        where = f" and {self.program_out}" if self.program_out else ""
+        return (f"{format_table(self.analyses)}\nlabels written to {self.path} (datagen_info/pose_labels); constraint "
+                f"program {self.program.origin} with {self.program.num_stages} stages stored in {self.path}{where}")
+
+
+def analyze_sources(src: str | os.PathLike, task_name: str, *, vlm: str = "offline", model: str | None = None,
                     cache_dir: str | None = None, base_url: str | None = None, contacts: bool = False,
                     program_out: str | os.PathLike | None = None, cfg: PhysicsLabelConfig | None = None,
                     keypoint_image: Callable[[object], np.ndarray] | np.ndarray | None = None,
-                    env_factory: Callable[[str], object] | None = None, out: TextIO | None = None) -> int:
-    """Label ``src`` and store its constraint program; print the span table. Returns the exit status.
+                    env_factory: Callable[[str], object] | None = None) -> AnalysisResult:
+    """Label ``src`` and store its constraint program; raises the stage's typed error on failure.
 
     ``keypoint_image`` (array, or function of the env returning one) is the annotated scene
     for a live constraint query; ``contacts`` replays states for MuJoCo contact refinement.
     """
-    from ..tasks import get_task
-    from ..vlm.registry import make_backend
-
-    out = out or sys.stdout
-    try:
-        task = get_task(task_name)
-        backend = make_backend(vlm, model, cache_dir=cache_dir, base_url=base_url)
-        env = None
-        if contacts or not backend.offline:
-            env = (env_factory or _default_env)(task_name)
-        analyses = analyze_file(src, task, backend, env=env, cfg=cfg)
-        image = keypoint_image(env) if callable(keypoint_image) else keypoint_image
-        img = Image(np.asarray(image, dtype=np.uint8)) if image is not None else None
-        proposal = propose_constraints(backend, task.name, task.description, image=img, video=analyses[0].video)
-        save_program(src, proposal.program)
-        if program_out is not None:
-            with open(program_out, "w") as fh:
-                fh.write(proposal.program.source_text)
-    except HybridGenError as exc:
-        print(f"error: {exc}", file=out)
-        return 1
-    print(format_table(analyses), file=out)
-    print(f"labels written to {src} (datagen_info/pose_labels); constraint program "
-          f"{proposal.program.origin} with {proposal.program.num_stages} stages stored in {src}"
-          + (f" and {program_out}" if program_out else ""), file=out)
-    return 0
+    task = get_task(task_name)
+    backend = make_backend(vlm, model, cache_dir=cache_dir, base_url=base_url)
+    env = None
+    if contacts or not backend.offline:
+        env = (env_factory or make_env)(task_name)
+    analyses = analyze_file(src, task, backend, env=env, cfg=cfg)
+    image = keypoint_image(env) if callable(keypoint_image) else keypoint_image
+    img = Image(np.asarray(image, dtype=np.uint8)) if image is not None else None
+    proposal = propose_constraints(backend, task.name, task.description, image=img, video=analyses[0].video)
+    save_program(src, proposal.program)
+    if program_out is not None:
+        with open(program_out, "w") as fh:
+            fh.write(proposal.program.source_text)
+    return AnalysisResult(str(src), analyses, proposal.program, str(program_out) if program_out else None)
 
 
-def _default_env(task_name: str):  # noqa: ANN202
-    from ..sim import make_env
-
-    return make_env(task_name)
-
-
-__all__ = ["DemoAnalysis", "TaskObjects", "analyze_command", "analyze_file", "format_table", "label_summary",
+__all__ = ["DemoAnalysis", "TaskObjects", "AnalysisResult", "analyze_sources", "analyze_file", "format_table", "label_summary",
            "physics_labels", "task_objects", "vlm_labels"]
