@@ -1,19 +1,21 @@
 """``hybridgen`` command line: one thin function per subcommand.
 
-Generation options come from :class:`hybridgen.config.GenerationConfig`, so the CLI and
-the Python API cannot drift apart.
+Options of ``generate`` and ``run`` are built from the config dataclasses
+(:mod:`hybridgen.config`, via :mod:`hybridgen.options`): each flag is a field, documented
+where it is consumed, so the CLI and the Python API cannot drift apart. Library code raises
+typed errors; only :func:`main` turns them into a message and an exit status.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 import time
 from pathlib import Path
 
-from .config import SELECTION_STRATEGIES, GenerationConfig
+from . import options
+from .config import GenerationConfig, RunConfig
 from .errors import HybridGenError
 
 
@@ -114,18 +116,12 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if success else 1
 
 
-def _gen_config(args: argparse.Namespace) -> GenerationConfig:
-    fields = {f.name for f in dataclasses.fields(GenerationConfig)}
-    kwargs = {k: v for k, v in vars(args).items() if k in fields and v is not None}
-    return GenerationConfig(**kwargs)
-
-
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .dataset.hdf5 import load_sources
     from .generation.generate import generate, stats_path
     from .sim import make_env
 
-    cfg = _gen_config(args)
+    cfg = options.build(GenerationConfig, args)
     sources = load_sources(args.source)
     env = make_env(cfg.task)
     stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers)
@@ -151,21 +147,22 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     from .dataset.hdf5 import load_sources
     from .keypoints.command import annotated_scene
-    from .segmentation.analyze import analyze_command
+    from .segmentation.analyze import analyze_sources
 
     first = load_sources(args.source)[0]
     image = None if args.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
-    return analyze_command(
+    result = analyze_sources(
         args.source, args.task, vlm=args.vlm, model=args.model, cache_dir=args.vlm_cache, base_url=args.base_url,
         contacts=args.contacts, program_out=args.program_out, keypoint_image=image,
     )
+    print(result.report())
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .generation.pipeline import RunConfig, run_pipeline
+    from .generation.pipeline import run_pipeline
 
-    fields = {f.name for f in dataclasses.fields(RunConfig)}
-    cfg = RunConfig(**{k: v for k, v in vars(args).items() if k in fields and v is not None})
+    cfg = options.build(RunConfig, args)
     summary = run_pipeline(cfg)
     for stage in ("stage1", "stage2", "mimicgen"):
         if stage in summary:
@@ -187,7 +184,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .dataset.validate import validate
-    from .generation.pipeline import RunConfig, run_pipeline
+    from .generation.pipeline import run_pipeline
     from .sim import make_env
 
     cfg = RunConfig(task=args.task, out=args.out, sources=10, stage1=args.stage1, num=args.num, seed=args.seed,
@@ -244,24 +241,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", default=None)
     r.set_defaults(fn=_cmd_replay)
 
-    g = sub.add_parser("generate", help="MimicGen generation from source demos")
+    g = sub.add_parser("generate", help="MimicGen generation from source demos (HybridGen's stage 2 with "
+                                        "--transform grasp_relative --selection grt)")
     g.add_argument("--source", required=True)
-    g.add_argument("--task", required=True)
-    g.add_argument("--num", type=int, default=1000)
     g.add_argument("--out", required=True)
-    g.add_argument("--selection", choices=SELECTION_STRATEGIES, default=None)
-    g.add_argument("--seed", type=int, default=None)
-    g.add_argument("--max-attempts", dest="max_attempts", type=int, default=None)
-    g.add_argument("--action-noise", dest="action_noise", type=float, default=None)
-    g.add_argument("--interpolation-steps", dest="interpolation_steps", type=int, default=None)
-    g.add_argument("--select-src-per-subtask", dest="select_src_per_subtask", action="store_true", default=None,
-                   help="pick a source per subtask (MimicGen's default keeps the first subtask's source)")
-    g.add_argument("--catch-up", dest="catch_up", type=int, default=None,
-                   help="extra half-speed steps while a carried object lags its path (0: MimicGen)")
+    options.add_options(g, GenerationConfig)
     g.add_argument("--workers", type=int, default=1, help="attempt processes (attempts are independent)")
     g.add_argument("--resume", action="store_true")
     g.add_argument("--quiet", action="store_true")
-    g.set_defaults(fn=_cmd_generate)
+    g.set_defaults(fn=_cmd_generate, required_fields=("task",))
 
     k = sub.add_parser("keypoints", help="propose task keypoints (simulator masks, or CLIP with --clip)")
     k.add_argument("--task", required=True)
@@ -284,23 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(fn=_cmd_analyze)
 
     rn = sub.add_parser("run", help="the HybridGen pipeline: sources, analysis, keypoints, stage 1, stage 2")
-    rn.add_argument("--task", default="square_d0")
-    rn.add_argument("--out", required=True, help="run directory (rerun to resume)")
-    rn.add_argument("--source", default=None, help="existing source file (default: collect --sources demos)")
-    rn.add_argument("--source-task", dest="source_task", default=None)
-    rn.add_argument("--sources", type=int, default=None)
-    rn.add_argument("--stage1", type=int, default=None, help="stage-1 demos (default 50)")
-    rn.add_argument("--num", type=int, default=None, help="final demos (default 1000)")
-    rn.add_argument("--vlm", choices=("offline", "gemini", "openai"), default=None)
-    rn.add_argument("--vlm-model", dest="vlm_model", default=None)
-    rn.add_argument("--vlm-cache", dest="vlm_cache", default=None)
-    rn.add_argument("--method", choices=("hybridgen", "mimicgen"), default=None)
-    rn.add_argument("--no-vlm", dest="no_vlm", action="store_true", default=None,
-                    help="ablation: R segments by linear interpolation instead of the planner")
-    rn.add_argument("--selection", choices=SELECTION_STRATEGIES, default=None)
-    rn.add_argument("--seed", type=int, default=None)
-    rn.add_argument("--workers", type=int, default=None, help="attempt processes per stage")
-    rn.set_defaults(fn=_cmd_run)
+    options.add_options(rn, RunConfig)
+    rn.set_defaults(fn=_cmd_run, required_fields=("out",))
 
     cc = sub.add_parser("constraints", help="check a constraint program (the sandbox's rules) and print its stages")
     cc.add_argument("action", choices=("check",))
@@ -321,7 +294,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    for name in getattr(args, "required_fields", ()):
+        if getattr(args, name, None) is None:
+            parser.error(f"{args.command}: --{name.replace('_', '-')} is required")
     try:
         return int(args.fn(args) or 0)
     except HybridGenError as exc:

@@ -1,25 +1,47 @@
 """Source selection: the selection strategies, rigid-grasp and grasp-consensus filters."""
 
 import numpy as np
+import pytest
 
 from hybridgen import geometry as G
 from hybridgen.dataset.hdf5 import SourceDemo
 from hybridgen.generation.attempt import attempt_seed
-from hybridgen.generation.selection import select_source
+from hybridgen.errors import ConfigError
+from hybridgen.generation.config import GenerationConfig
+from hybridgen.generation.selection import STRATEGIES, Poses, make_strategy, select
+
+
+def _at(ref: np.ndarray, held: np.ndarray | None = None) -> Poses:
+    return Poses(np.eye(4), ref, held)
 
 
 def test_nearest_picks_among_top_k_only():
-    cands = [G.make_pose([x, 0, 0], np.eye(3)) for x in (0.0, 0.1, 0.2, 0.3, 0.4)]
+    cands = [_at(G.make_pose([x, 0, 0], np.eye(3))) for x in (0.0, 0.1, 0.2, 0.3, 0.4)]
     rng = np.random.default_rng(0)
-    picks = {select_source("nearest_object", rng, cands, cands[0], top_k=3) for _ in range(300)}
+    picks = {select(make_strategy("nearest_object"), cands[0], cands, rng, top_k=3) for _ in range(300)}
     assert picks == {0, 1, 2}
-    picks = {select_source("random", rng, cands, cands[0]) for _ in range(300)}
+    picks = {select(make_strategy("random"), cands[0], cands, rng) for _ in range(300)}
     assert picks == {0, 1, 2, 3, 4}
 
 
 def test_nearest_counts_rotation():
-    cands = [G.make_pose([0.0, 0, 0], G.rot_z(1.0)), G.make_pose([0.05, 0, 0], np.eye(3))]
-    assert select_source("nearest_object", np.random.default_rng(0), cands, np.eye(4), top_k=1) == 1
+    cands = [_at(G.make_pose([0.0, 0, 0], G.rot_z(1.0))), _at(G.make_pose([0.05, 0, 0], np.eye(3)))]
+    assert select(make_strategy("nearest_object"), _at(np.eye(4)), cands, np.random.default_rng(0), top_k=1) == 1
+
+
+def test_nearest_robot_compares_the_hand_not_the_object():
+    hands = [G.make_pose([x, 0, 0], np.eye(3)) for x in (0.3, 0.0, 0.1)]
+    cands = [Poses(h, G.make_pose([-x, 0, 0], np.eye(3))) for h, x in zip(hands, (0.0, 0.5, 0.5))]
+    d = make_strategy("nearest_robot").distances(Poses(np.eye(4), np.eye(4)), cands)
+    np.testing.assert_allclose(d, [0.3, 0.0, 0.1], atol=1e-12)
+
+
+def test_every_registered_strategy_is_selectable_and_unknown_names_are_refused():
+    assert set(STRATEGIES) == {"random", "nearest_object", "nearest_robot", "grt"}
+    with pytest.raises(ConfigError, match="'nearest_banana'"):
+        make_strategy("nearest_banana")
+    with pytest.raises(ConfigError, match="selection='nearest_banana'"):
+        GenerationConfig(selection="nearest_banana")
 
 
 def test_attempt_seeds_are_distinct_and_stable():
@@ -28,11 +50,19 @@ def test_attempt_seeds_are_distinct_and_stable():
     assert attempt_seed(0, 5) == attempt_seed(0, 5) != attempt_seed(1, 5)
 
 
-def test_extra_distance_is_added_before_ranking():
-    cands = [G.make_pose([x, 0, 0], np.eye(3)) for x in (0.0, 0.1, 0.2)]
-    rng = np.random.default_rng(0)
-    assert select_source("grt", rng, cands, cands[0], top_k=1) == 0
-    assert select_source("grt", rng, cands, cands[0], top_k=1, extra=np.array([0.25, 0.0, 0.5])) == 1
+def test_grt_ranks_by_relative_grasp_and_adds_the_place_term():
+    peg = G.make_pose([0.2, 0.0, 0.0], np.eye(3))
+    # the same relative grasp (held 5 cm above the target) recorded at three places, one other grasp
+    srcs = [_at(G.make_pose([x, 0, 0], np.eye(3)), G.make_pose([x, 0, 0.05], np.eye(3))) for x in (0.0, 0.1, 0.2)]
+    srcs.append(_at(peg, G.make_pose([0.2, 0.03, 0.05], np.eye(3))))
+    now = _at(peg, G.make_pose([0.2, 0, 0.05], np.eye(3)))
+    np.testing.assert_allclose(make_strategy("grt").distances(now, srcs), [0, 0, 0, 0.03], atol=1e-12)
+    d = make_strategy("grt", place_weight=1.0).distances(now, srcs)
+    np.testing.assert_allclose(d, [0.2, 0.1, 0.0, 0.03], atol=1e-12)
+    assert select(make_strategy("grt", 1.0), now, srcs, np.random.default_rng(0), top_k=1) == 2
+    # nothing held: GRT is nearest-object
+    free = make_strategy("grt", 1.0).distances(_at(peg), srcs)
+    np.testing.assert_allclose(free, make_strategy("nearest_object").distances(_at(peg), srcs), atol=1e-12)
 
 
 def _carried(n: int, slip_at: int | None, slip=(0.03, 0.35)) -> SourceDemo:
@@ -63,15 +93,16 @@ def test_grasp_drift_measures_slip_in_the_hand_and_ignores_open_steps():
 def test_sources_whose_object_slipped_in_the_hand_are_not_selected_while_holding():
     from dataclasses import replace
 
-    from hybridgen.config import GenerationConfig
     from hybridgen.generation.attempt import _rigid_sources
+    from hybridgen.generation.config import ExecutionConfig
 
     sources = [_carried(30, None), _carried(30, 10), _carried(30, 25, slip=(0.001, 0.5))]
     segs = [[(0, 5), (5, 30)]] * 3
-    cfg = GenerationConfig(transform="grasp_relative", max_grasp_drift=0.02, max_grasp_rot=15.0)
+    rigid = ExecutionConfig(max_grasp_drift=0.02, max_grasp_rot=15.0)
+    cfg = GenerationConfig(transform="grasp_relative", execution=rigid)
     assert _rigid_sources(sources, segs, 1, "square_nut", cfg) == [0]  # slid 3 cm; turned 29 deg
     assert _rigid_sources(sources, segs, 1, None, cfg) == [0, 1, 2]  # nothing held: no test
-    assert _rigid_sources(sources, segs, 1, "square_nut", replace(cfg, max_grasp_drift=None)) == [0, 1, 2]
+    assert _rigid_sources(sources, segs, 1, "square_nut", replace(cfg, execution=replace(rigid, max_grasp_drift=None))) == [0, 1, 2]
     assert _rigid_sources(sources[1:], segs[1:], 1, "square_nut", cfg) == [0, 1]  # none rigid: keep all
 
 
