@@ -1,7 +1,7 @@
 """Planner benchmark: solve time per replannable segment vs a ReKep-style dual-annealing baseline.
 
 Segments (default): the replannable (R) runs of 10 Square source demos placed in new
-square_d1 scenes the way HybridGen's stage 1 meets them (hybridgen.planning.source_segments):
+square_d1 scenes the way HybridGen's stage 1 meets them (planner_fixtures.py next to this file):
 start where the robot is, goal = the next D run's first target transformed with the
 subtask's reference object, the nut rigidly in the hand after the grasp, the stored program's
 stage-1 / stage-2 path constraints, keypoints from the bundled key. Each segment is solved by
@@ -30,9 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridgen.planning import PathPlanner, PlannerConfig
-from hybridgen.planning.baseline import RekepStyleSolver
-from hybridgen.planning.planner import _Problem
+from hybridgen.planning import PathPlanner, PathProblem, PlannerConfig
+from hybridgen.planning.replan import plan_replannable, prepare_replannable
+from hybridgen.sim import make_env
+
+# siblings in bench/ (running this file puts its folder on sys.path)
+from planner_fixtures import load_source_segments, make_square_env, square_segments
+from rekep_baseline import RekepStyleSolver
 
 UNREACHABLE = ("start pose unreachable", "goal pose unreachable")
 
@@ -70,10 +74,6 @@ def ensure_sources(path: str, n: int) -> None:
 
 
 def source_main(args) -> None:
-    from hybridgen.planning.replan import plan_replannable, prepare_replannable
-    from hybridgen.planning.source_segments import load_source_segments
-    from hybridgen.sim import make_env
-
     ensure_sources(args.src, args.demos)
     env = make_env("square_d1")
     segs = load_source_segments(env, args.src, args.demos, scene_seed=args.scene_seed)
@@ -120,7 +120,7 @@ def sdf_backend_timing(seg, repeats: int = 30) -> dict[str, tuple[float, float]]
     for be in ("analytic", "voxel", "mujoco"):
         cfg = PlannerConfig(sdf_backend=be)
         t = time.perf_counter()
-        prob = _Problem(seg.start, seg.goal, seg.scene, [], None, [], cfg, None, None)
+        prob = PathProblem(seg.start, seg.goal, seg.scene, [], None, [], cfg, None, None)
         build = time.perf_counter() - t
         kp, kr = prob.control_poses(np.zeros(prob.dim))
         pos, rots = prob.densify(kp, kr)
@@ -132,8 +132,6 @@ def sdf_backend_timing(seg, repeats: int = 30) -> dict[str, tuple[float, float]]
 
 
 def sampled_main(args) -> None:
-    from hybridgen.planning.square_segments import make_square_env, square_segments
-
     env = make_square_env()
     segs = [s for seed in range(args.scenes) for s in square_segments(env, seed)]
     print(f"{len(segs)} segments from {args.scenes} sampled Square scenes")

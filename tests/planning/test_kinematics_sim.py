@@ -13,10 +13,10 @@ pytestmark = pytest.mark.sim
 
 @pytest.fixture(scope="module")
 def env():
-    from hybridgen.planning.square_segments import make_square_env
+    from hybridgen.sim import make_env
 
-    e = make_square_env()
-    e.reset()
+    e = make_env("square_d0")
+    e.reset(0)
     yield e
     e.close()
 
@@ -36,9 +36,9 @@ def _set_q(m, d, q) -> None:
 def test_fk_and_ik_match_mujoco(env):
     from hybridgen.planning import PandaIK
 
-    m = env.sim.model._model
+    m = env.mj_model
     d = mujoco.MjData(m)
-    d.qpos[:] = env.sim.data._data.qpos
+    d.qpos[:] = env.mj_data.qpos
     mujoco.mj_kinematics(m, d)
     ik = PandaIK.from_mujoco(m, d)
     rng = np.random.default_rng(0)
@@ -62,7 +62,7 @@ def test_fk_and_ik_match_mujoco(env):
 def test_default_site_offset_matches_the_measured_one(env):
     from hybridgen.planning import PandaIK
 
-    measured = PandaIK.from_mujoco(env.sim.model._model, env.sim.data._data).site
+    measured = PandaIK.from_mujoco(env.mj_model, env.mj_data).site
     default = PandaIK().site
     assert np.abs(measured[:3, 3] - default[:3, 3]).max() < 1e-3
     assert G.rotation_angle(measured[:3, :3], default[:3, :3]) < np.radians(0.1)
@@ -70,7 +70,7 @@ def test_default_site_offset_matches_the_measured_one(env):
 
 def test_square_transport_segment(env):
     from hybridgen.planning import PathPlanner
-    from hybridgen.planning.square_segments import square_segments
+    from bench.planner_fixtures import square_segments
 
     segs = {s.name: s for s in square_segments(env, 1)}
     s = segs["transport"]

@@ -8,7 +8,8 @@ import pytest
 from hybridgen import geometry as G
 from hybridgen.errors import ConfigError, PlanningError
 from hybridgen.planning import PathPlanner, PlannerConfig
-from hybridgen.planning.planner import _Problem, fine_clearance
+from hybridgen.planning import PathProblem
+from hybridgen.planning.planner import fine_clearance
 from hybridgen.planning.kinematics import PandaIK
 
 from planning_helpers import pose
@@ -64,7 +65,7 @@ def test_vertical_axis_constraint_holds_at_every_sample(rod_scene):
 
 def test_held_keypoints_move_rigidly_and_tilt_shows_in_J_p(rod_scene):
     kp = np.array([[0.5, -0.25, 0.39], [0.5, -0.25, 0.31]])
-    prob = _Problem(START, GOAL, rod_scene, [stage1_path_constraint1], kp, [0, 1], PlannerConfig(), None, None)
+    prob = PathProblem(START, GOAL, rod_scene, [stage1_path_constraint1], kp, [0, 1], PlannerConfig(), None, None)
     x = np.zeros(prob.dim)
     assert prob.evaluate(x)["terms"]["J_p"] == pytest.approx(0.0, abs=1e-9)
     x[3] = 0.6  # tilt the control pose by 0.3 rad about world x
@@ -135,7 +136,7 @@ def test_bad_input_raises():
 
 
 def test_rekep_densify_follows_its_spacing_and_caps_runaway_legs():
-    from hybridgen.planning.baseline import MAX_SAMPLES_PER_LEG, densify_rekep
+    from bench.rekep_baseline import MAX_SAMPLES_PER_LEG, densify_rekep
 
     rot = np.stack([np.eye(3)] * 3)
     pos, rots = densify_rekep(np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0, 0]]), rot)

@@ -12,10 +12,10 @@ pytestmark = pytest.mark.sim
 
 @pytest.fixture(scope="module")
 def segments():
+    from bench.planner_fixtures import source_segments
     from hybridgen.constraints.bundled import bundled_keypoints, bundled_program_text
     from hybridgen.constraints.program import parse_program
     from hybridgen.dataset.hdf5 import SourceDemo
-    from hybridgen.planning.source_segments import source_segments
     from hybridgen.segmentation.analyze import physics_labels
     from hybridgen.segmentation.physics import DemoRecord
     from hybridgen.sim import make_env
@@ -61,9 +61,9 @@ def test_transport_segment_with_the_nut_in_hand(segments):
     prob = prepare_replannable(env, **seg.plan_kwargs())
     seen = []
     prob.constraints.append(lambda ee, kp: seen.append((ee.copy(), kp.copy())) or 0.0)
-    from hybridgen.planning.planner import _Problem
+    from hybridgen.planning import PathProblem
 
-    p = _Problem(prob.start, prob.goal, prob.scene, prob.constraints, prob.keypoints, prob.held, _cfg(), None, None)
+    p = PathProblem(prob.start, prob.goal, prob.scene, prob.constraints, prob.keypoints, prob.held, _cfg(), None, None)
     p.constraint_values(res.poses[:, :3, 3], res.poses[:, :3, :3])
     rel0 = (prob.keypoints[[1, 2, 5]] - prob.start[:3, 3]) @ prob.start[:3, :3]
     for pose, (ee, kp) in zip(res.poses, seen):

@@ -136,3 +136,15 @@ def test_success_false_at_reset_and_signals(env):
     obs = env.low_dim_obs()
     assert obs["robot0_eef_pos"].shape == (3,) and obs["object"].ndim == 1
     np.testing.assert_allclose(obs["robot0_eef_pos"], env.eef_pose()[:3, 3], atol=1e-6)
+
+
+def test_set_object_pose_puts_the_body_there_at_rest(env):
+    import mujoco
+
+    env.reset(4)
+    env.mj_data.qvel[:] = 1.0
+    pose = G.make_pose(np.array([-0.05, 0.1, 0.9]), G.rot_z(0.4))
+    env.set_object_pose("square_nut", pose)
+    mujoco.mj_kinematics(env.mj_model, env.mj_data)
+    assert np.allclose(env.object_pose("square_nut"), pose, atol=1e-9)
+    assert np.count_nonzero(env.mj_data.qvel == 0.0) == 6  # the nut's free joint only

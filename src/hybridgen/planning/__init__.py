@@ -9,7 +9,7 @@ HybridGen stage 1 calls :func:`plan_replannable` (``replan.py``): the same, with
 from .collision import AnalyticSDF, MujocoDistance, VoxelSDF
 from .config import PlannerConfig
 from .kinematics import PandaIK
-from .planner import PathPlanner, PlanResult, plan_path
+from .planner import PathPlanner, PathProblem, PlanResult, plan_path, validate_path
 from .replan import plan_replannable, program_path_constraints, world_keypoints
 from .scene import PlanningScene
 
@@ -18,6 +18,7 @@ __all__ = [
     "MujocoDistance",
     "PandaIK",
     "PathPlanner",
+    "PathProblem",
     "PlanResult",
     "PlannerConfig",
     "PlanningScene",
@@ -25,5 +26,6 @@ __all__ = [
     "plan_path",
     "plan_replannable",
     "program_path_constraints",
+    "validate_path",
     "world_keypoints",
 ]

@@ -50,8 +50,12 @@ class PlanResult:
     info: dict = field(default_factory=dict)
 
 
-class _Problem:
-    """Decision variables -> dense path -> cost terms, with an evaluation cache shared by fun and jac."""
+class PathProblem:
+    """Decision variables -> dense path -> cost terms, with an evaluation cache shared by fun and jac.
+
+    Public so that another solver (the benchmark's ReKep-style baseline) optimises and is
+    judged on exactly the problem the planner solves.
+    """
 
     def __init__(
         self, start: np.ndarray, goal: np.ndarray, scene: PlanningScene, constraints: Sequence[PathConstraint],
@@ -239,7 +243,7 @@ class _Problem:
         return jac if len(f0) > 1 else jac[0]
 
 
-def _initial_guesses(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generator) -> list[np.ndarray]:
+def _initial_guesses(prob: PathProblem, cfg: PlannerConfig, rng: np.random.Generator) -> list[np.ndarray]:
     """Straight line, arcs over / beside it (obstacles usually sit between start and goal), seeded random."""
     up = np.array([0.0, 0.0, 1.0])
     d = prob.goal[:3, 3] - prob.start[:3, 3]
@@ -254,21 +258,21 @@ def _initial_guesses(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generato
     return guesses
 
 
-def _arc(prob: _Problem, cfg: PlannerConfig, offset: np.ndarray) -> np.ndarray:
+def _arc(prob: PathProblem, cfg: PlannerConfig, offset: np.ndarray) -> np.ndarray:
     """Decision variables bending the straight line by ``offset`` (m), most at mid-path."""
     x = np.zeros((prob.n_ctrl, 6))
     x[:, :3] = np.sin(np.pi * prob.fracs)[:, None] * offset / cfg.pos_scale
     return x.ravel()
 
 
-def _detour(prob: _Problem, cfg: PlannerConfig, rng: np.random.Generator) -> np.ndarray:
+def _detour(prob: PathProblem, cfg: PlannerConfig, rng: np.random.Generator) -> np.ndarray:
     """A random arc: Gaussian offset (``cfg.explore`` m per axis, upward)."""
     offset = rng.normal(0.0, cfg.explore, 3)
     offset[2] = abs(offset[2])
     return np.clip(_arc(prob, cfg, offset), -cfg.var_bound, cfg.var_bound)
 
 
-def _local_solve(prob: _Problem, x0: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
+def _local_solve(prob: PathProblem, x0: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
     bounds = [(-cfg.var_bound, cfg.var_bound)] * prob.dim
     jac = lambda x: prob.fd_jac(prob.objective, x)  # noqa: E731
     if cfg.solver == "lbfgsb":
@@ -316,7 +320,7 @@ class PathPlanner:
             q_start = scene.q if q_start is None else q_start
             if q_start is None:
                 q_start = ik.solve(start, samples=36, interval_deg=360.0)
-        prob = _Problem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_start)
+        prob = PathProblem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_start)
         x0 = np.zeros(prob.dim)
         if ik is not None:
             reason = _endpoint_ik_failure(ik, start, goal, q_start)
@@ -344,7 +348,7 @@ class PathPlanner:
         return best
 
     def _finish(
-        self, prob: _Problem, x: np.ndarray, gripper: float, t0: float, success: bool | None, reason: str,
+        self, prob: PathProblem, x: np.ndarray, gripper: float, t0: float, success: bool | None, reason: str,
         n_starts: int, straight: bool,
     ) -> PlanResult:
         """Densify to the control rate and validate: constraints, exact clearance, IK, goal error."""
@@ -354,7 +358,7 @@ class PathPlanner:
 
 
 def validate_path(
-    prob: _Problem, kp: np.ndarray, kr: np.ndarray, costs: dict, cfg: PlannerConfig, gripper: float, t0: float,
+    prob: PathProblem, kp: np.ndarray, kr: np.ndarray, costs: dict, cfg: PlannerConfig, gripper: float, t0: float,
     success: bool | None = None, reason: str = "", n_starts: int = 0, straight: bool = False,
 ) -> PlanResult:
     """Targets at the control rate through knots (kp, kr), judged by exact clearance, constraints, IK and goal error.

@@ -226,6 +226,24 @@ class SimEnv:
             bid = model.body_parentid[bid]
         raise SimError(f"task {self.task.name}: object {name!r} has no free joint to place it with")
 
+    def set_object_pose(self, name: str, pose: np.ndarray) -> None:
+        """Put object ``name`` at world ``pose``, at rest, through its free joint (kinematic setups).
+
+        The joint may sit on an ancestor of the logical body: it gets the rigid motion that takes
+        the body to ``pose``, read from the current kinematics. Run ``mj_kinematics`` after.
+        """
+        model, data = self.mj_model, self.mj_data
+        bid = self._body(name)
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, self._free_joint(name))
+        jb = model.jnt_bodyid[jid]
+        body = G.make_pose(data.xpos[bid], data.xmat[bid].reshape(3, 3))
+        joint_body = G.make_pose(data.xpos[jb], data.xmat[jb].reshape(3, 3))
+        new = pose @ G.pose_inv(body) @ joint_body
+        q, v = model.jnt_qposadr[jid], model.jnt_dofadr[jid]
+        data.qpos[q : q + 3] = new[:3, 3]
+        data.qpos[q + 3 : q + 7] = G.mat_to_quat_wxyz(new[:3, :3])
+        data.qvel[v : v + 6] = 0.0
+
     def get_state(self) -> SimState:
         model, data = self.mj_model, self.mj_data
         spec = mujoco.mjtState.mjSTATE_INTEGRATION

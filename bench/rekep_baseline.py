@@ -1,4 +1,4 @@
-"""A ReKep-style path solver, the slower reference for ``bench/planner.py``.
+"""A ReKep-style path solver, the slower reference ``bench/planner.py`` times the planner against.
 
 Following ReKep's design (see shared/notes/rekep.md): control poses as position + Euler
 angles normalised to [-1, 1]; dense samples by linear position + slerp every 0.02 m /
@@ -18,12 +18,10 @@ import numpy as np
 from scipy.optimize import dual_annealing
 from scipy.spatial.transform import Rotation
 
-from .. import geometry as G
-from .config import PlannerConfig
-from .kinematics import PandaIK
-from .path import geodesic_angles
-from .planner import PathConstraint, PlanResult, _Problem, validate_path
-from .scene import PlanningScene
+from hybridgen import geometry as G
+from hybridgen.planning import PandaIK, PathProblem, PlannerConfig, PlanningScene, PlanResult, validate_path
+from hybridgen.planning.path import geodesic_angles
+from hybridgen.planning.planner import PathConstraint
 
 
 def dls_ik_iterations(ik: PandaIK, pose: np.ndarray, q0: np.ndarray, max_iter: int = 20) -> int:
@@ -78,7 +76,7 @@ class RekepStyleSolver:
         cfg = self.config
         ik = PandaIK(scene.base_pose, scene.site_offset) if scene.base_pose is not None else None
         q_ref = scene.q if q_start is None else np.asarray(q_start, dtype=float)
-        prob = _Problem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_ref)
+        prob = PathProblem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_ref)
         n = self.n_ctrl or prob.n_ctrl
         ends = np.stack([start[:3, 3], goal[:3, 3]])
         lo, hi = ends.min(0) - 0.2, ends.max(0) + 0.2
