@@ -55,6 +55,10 @@ class GenerationError(HybridGenError):
     """Data generation cannot proceed (e.g. no usable source demos)."""
 
 
+class TrainingError(HybridGenError):
+    """Policy training or evaluation cannot proceed (bad checkpoint, dataset or task mismatch)."""
+
+
 def require_package(module: str, extra: str, pip_name: str | None = None):
     """Import an optional heavy dependency or fail with the install command to fix it."""
     import importlib
