@@ -207,6 +207,88 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- training (hybridgen.training)
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .training.trainer import TrainRequest, train
+
+    req = TrainRequest(
+        dataset=args.dataset, out=args.out, algo=args.algo, obs=args.obs, seed=args.seed, preset=args.preset,
+        epochs=args.epochs, eval_every=args.eval_every, eval_episodes=args.eval_episodes, eval_task=args.task,
+        save_every=args.save_every, resume=args.resume, progress=not args.quiet, threads=args.threads,
+    )
+    res = train(req)
+    print(f"trained {args.algo} ({args.obs}, preset {args.preset}) for {res.epochs_done} epochs "
+          f"({res.steps_per_second:.1f} steps/s, {res.train_seconds / 60:.1f} min) -> {res.last}")
+    if res.best is not None:
+        print(f"best checkpoint: epoch {res.best.epoch}, success {res.best.successes}/{res.best.episodes} "
+              f"({100 * res.best.success_rate:.1f}%) -> {res.best_checkpoint}")
+    print(f"config: {res.config}\nsummary: {Path(res.out) / 'train.json'}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from .training.evaluate import evaluate_checkpoint
+
+    out_json = args.json or str(Path(args.checkpoint).with_name(f"eval_{args.task}_seed{args.seed}.json"))
+    res = evaluate_checkpoint(args.checkpoint, args.task, episodes=args.episodes, seed=args.seed, video=args.video,
+                              out_json=out_json, progress=not args.quiet)
+    print(f"{args.checkpoint} on {args.task}: {res.successes}/{res.episodes} successes "
+          f"({100 * res.success_rate:.1f}%), horizon {res.horizon}, {res.seconds:.0f} s -> {out_json}")
+    if args.video:
+        print(f"video: {args.video}")
+    return 0
+
+
+def _cmd_add_images(args: argparse.Namespace) -> int:
+    from .training.images import add_images
+
+    res = add_images(args.file, size=args.size, task=args.task, progress=not args.quiet)
+    print(f"{args.file}: images ({res.size}x{res.size}) rendered for {res.rendered_demos} demos, "
+          f"{res.skipped_demos} already had them; {res.frames} steps in {res.seconds:.1f} s "
+          f"({1000 * res.seconds_per_frame:.1f} ms per camera image)")
+    return 0
+
+
+def _add_training_commands(sub) -> None:  # noqa: ANN001 - argparse's private subparsers type
+    from .training import ALGOS, OBS_KINDS, PRESET_NAMES
+
+    t = sub.add_parser("train", help="train a robomimic policy (BC-RNN, BC-Transformer, Diffusion Policy) on a dataset")
+    t.add_argument("dataset")
+    t.add_argument("--algo", choices=ALGOS, default="bc_rnn")
+    t.add_argument("--obs", choices=OBS_KINDS, default="low_dim")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", required=True, help="run folder: checkpoints, config.json, train.json")
+    t.add_argument("--preset", choices=PRESET_NAMES, default="paper",
+                   help="paper: the appendix's hyperparameters; cpu: a budget for a 2-core machine")
+    t.add_argument("--epochs", type=int, default=None, help="override the preset's epoch count")
+    t.add_argument("--eval-every", dest="eval_every", type=int, default=None,
+                   help="evaluate every N epochs in our simulator (best checkpoint -> best.pth)")
+    t.add_argument("--eval-episodes", dest="eval_episodes", type=int, default=50)
+    t.add_argument("--task", default=None, help="evaluation task (default: the dataset's env_args)")
+    t.add_argument("--save-every", dest="save_every", type=int, default=None, help="write last.pth every N epochs")
+    t.add_argument("--threads", type=int, default=None, help="torch threads for training (default: torch's)")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pth")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(fn=_cmd_train)
+
+    e = sub.add_parser("eval", help="roll out a trained checkpoint in our simulator: success rate + per-episode JSON")
+    e.add_argument("checkpoint")
+    e.add_argument("--task", required=True)
+    e.add_argument("--episodes", type=int, default=50)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--video", default=None, help="MP4 of the first 3 episodes (agentview)")
+    e.add_argument("--json", default=None, help="outcome file (default: eval_<task>_seed<S>.json beside CKPT)")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(fn=_cmd_eval)
+
+    ai = sub.add_parser("add-images", help="render agentview + wrist camera observations from stored states")
+    ai.add_argument("file")
+    ai.add_argument("--size", type=int, default=84)
+    ai.add_argument("--task", default=None, help="task variant (default: from the file's env_args)")
+    ai.add_argument("--quiet", action="store_true")
+    ai.set_defaults(fn=_cmd_add_images)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hybridgen", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -290,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--max-attempts-factor", type=float, default=4.0)
     d.add_argument("--seed", type=int, default=0)
     d.set_defaults(fn=_cmd_demo)
+    _add_training_commands(sub)
     return p
 
 
