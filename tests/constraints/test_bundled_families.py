@@ -29,13 +29,13 @@ def test_every_family_has_a_bundled_program() -> None:
 @pytest.mark.parametrize("family", FAMILIES)
 def test_program_passes_the_checker_with_its_keypoints(family: str, tmp_path) -> None:
     key = bundled_keypoints(family)
-    assert [k["index"] for k in key] == list(range(len(key)))
-    assert key[0]["object"] == "end_effector"
+    assert [k.index for k in key] == list(range(len(key)))
+    assert key[0].body == "end_effector"
     task = family_task(family)
     for k in key[1:]:
-        owner = PART_BODIES.get(k["object"], k["object"])
-        assert owner in task.objects, f"keypoint {k['index']} names {k['object']!r}, not a body of {task.name}"
-        assert len(k["local"]) == 3 and k["name"]
+        owner = PART_BODIES.get(k.body, k.body)
+        assert owner in task.objects, f"keypoint {k.index} names {k.body!r}, not a body of {task.name}"
+        assert len(k.point) == 3 and k.name
     path = tmp_path / f"{family}.py"
     path.write_text(bundled_program_text(family))
     out = io.StringIO()
@@ -51,7 +51,7 @@ def test_stages_follow_the_subtasks(family: str) -> None:
     program = parse_program(bundled_program_text(family))
     key = bundled_keypoints(family)
     carried = [task.held_in(k) for k in range(len(task.subtasks)) if task.held_in(k)]
-    grasped = [key[s.grasp_keypoint]["object"] for s in program.stages if s.is_grasp]
+    grasped = [key[s.grasp_keypoint].body for s in program.stages if s.is_grasp]
     assert grasped == carried
     for s in program.stages:
         if s.is_grasp:

@@ -32,7 +32,7 @@ def test_bundled_square_program_structure_and_costs() -> None:
     assert prog.stages[0].is_grasp and not prog.stages[1].is_grasp
     assert prog.max_keypoint_index == 5
     keys = bundled_keypoints("square")
-    assert [k["index"] for k in keys] == [0, 1, 2, 3, 4, 5] and keys[0]["object"] == "end_effector"
+    assert [k.index for k in keys] == [0, 1, 2, 3, 4, 5] and keys[0].body == "end_effector"
     # a scene where the constraints are satisfied exactly: nut centre 5 cm below peg top, on axis
     peg_top, peg_base = np.array([0.2, 0.1, 0.95]), np.array([0.2, 0.1, 0.75])
     centre = peg_top + [0, 0, -0.05]

@@ -43,11 +43,11 @@ def test_mask_proposal_on_surfaces_and_numbered(scene):
     res = propose_keypoints(obs, model, data, objects, _cfg(), eef_site="grip")
     kps = res.keypoints
     assert kps.source == "mask" and res.heatmap is None and res.candidates == 10
-    assert [k.index for k in kps.keypoints] == list(range(len(kps)))
-    k0 = kps.keypoints[0]
-    assert k0.body == "hand" and k0.label == "end_effector" and np.allclose(k0.world, [0.0, 0.1, 0.4])
-    rest = kps.keypoints[1:]
-    assert {k.body for k in rest} == {"boxA", "boxB"}
+    assert [k.keypoint.index for k in kps.detections] == list(range(len(kps)))
+    k0 = kps.detections[0]
+    assert k0.mujoco_body == "hand" and k0.keypoint.body == "end_effector" and np.allclose(k0.world, [0.0, 0.1, 0.4])
+    rest = kps.detections[1:]
+    assert {k.mujoco_body for k in rest} == {"boxA", "boxB"}
     for k in rest:
         assert body_surface_distance(model, data, k.body_id, k.world) < 0.01
         # the stored pixel is where the point projects
@@ -79,7 +79,7 @@ def test_workspace_filter_drops_outside_candidates(scene):
     # a box covering only x > 0 keeps boxA (x = 0.2) and drops boxB (x = -0.2)
     cfg = ProposalConfig(workspace=((0.0, -1.0, -1.0), (1.0, 1.0, 1.0)), bandwidth=0.02)
     kps = propose_keypoints(obs, model, data, objects, cfg, eef_site="grip").keypoints
-    assert {k.body for k in kps.keypoints[1:]} == {"boxA"}
+    assert {k.mujoco_body for k in kps.detections[1:]} == {"boxA"}
     with pytest.raises(KeypointError, match="outside the workspace"):
         propose_keypoints(obs, model, data, objects, ProposalConfig(workspace=((5, 5, 5), (6, 6, 6))), eef_site="grip")
     with pytest.raises(ConfigError):
@@ -127,16 +127,16 @@ def test_clip_source_follows_planted_relevance(scene):
     # the heatmap is high on the blue box and ~0 on the red one; the top-ranked keypoint (1) lies on it
     on_b, on_a = res.heatmap[obs.seg == ids["boxB"]], res.heatmap[obs.seg == ids["boxA"]]
     assert on_b.mean() > 0.2 and np.abs(on_a).max() < 0.05
-    assert kps.keypoints[1].body == "boxB"
-    scores = [k.score for k in kps.keypoints[1:]]
+    assert kps.detections[1].mujoco_body == "boxB"
+    scores = [k.score for k in kps.detections[1:]]
     assert scores == sorted(scores, reverse=True)
-    assert kps.keypoints[1].score > 0.3
-    assert all(k.score < 0.05 for k in kps.keypoints[1:] if k.body == "boxA")
-    for k in kps.keypoints[1:]:
+    assert kps.detections[1].score > 0.3
+    assert all(k.score < 0.05 for k in kps.detections[1:] if k.mujoco_body == "boxA")
+    for k in kps.detections[1:]:
         assert body_surface_distance(model, data, k.body_id, k.world) < 0.01
     # without task objects the CLIP source may use any non-robot body pixel, still ranked by relevance
     free = propose_keypoints(obs, model, data, {}, _cfg(clip_clusters=6), encoder=enc, text="x", eef_site="grip").keypoints
-    assert free.keypoints[1].body == "boxB"
+    assert free.detections[1].mujoco_body == "boxB"
     assert propose_keypoints(obs, model, data, objects, _cfg(max_keypoints=1), encoder=enc,
                              text="x", eef_site="grip").keypoints.bodies == ["hand", "boxB"]
     with pytest.raises(KeypointError, match="task description"):
@@ -158,8 +158,8 @@ def test_keypoints_follow_their_body(scene):
     mujoco.mj_forward(model, data)
     after = world_positions(kps, model, data)
     rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    for k, p0, p1 in zip(kps.keypoints, before, after):
-        if k.body == "boxA":
+    for k, p0, p1 in zip(kps.detections, before, after):
+        if k.mujoco_body == "boxA":
             assert np.allclose(p1, rot @ (p0 - [0.2, 0.0, 0.05]) + [0.1, 0.3, 0.05], atol=1e-9)
             assert body_surface_distance(model, data, k.body_id, p1) < 0.01
         else:
@@ -178,7 +178,7 @@ def test_annotated_png_has_white_numbered_boxes(scene, tmp_path):
                             eef_site="grip").keypoints
     img = annotate(obs.rgb, kps)
     assert img.shape == obs.rgb.shape and img.dtype == np.uint8
-    for k in kps.keypoints:
+    for k in kps.detections:
         u, v = k.pixel
         patch = img[max(v - 6, 0):v + 7, max(u - 6, 0):u + 7].reshape(-1, 3)
         assert (patch == 255).all(axis=1).any()  # white box

@@ -42,13 +42,13 @@ def test_mask_keypoints_lie_on_task_objects(square):
     kps = propose_keypoints(obs, model, data, ids).keypoints
     assert kps.source == "mask"
     grip = data.site_xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "gripper0_right_grip_site")]
-    assert kps.keypoints[0].label == "end_effector" and np.allclose(kps.keypoints[0].world, grip)
-    rest = kps.keypoints[1:]
-    assert {k.body for k in rest} == {"SquareNut_main", "peg1"}
-    assert {k.label for k in rest} == {"square_nut", "square_peg"}
+    assert kps.detections[0].keypoint.body == "end_effector" and np.allclose(kps.detections[0].world, grip)
+    rest = kps.detections[1:]
+    assert {k.mujoco_body for k in rest} == {"SquareNut_main", "peg1"}
+    assert {k.keypoint.body for k in rest} == {"square_nut", "square_peg"}
     for k in rest:
         d = body_surface_distance(model, data, k.body_id, k.world, group=1)
-        assert d < 0.01, (k.index, k.body, d)
+        assert d < 0.01, (k.keypoint.index, k.mujoco_body, d)
     json.dumps(kps.to_dict())
 
 
@@ -57,7 +57,7 @@ def test_keypoints_move_with_the_nut(square):
     ids = task_object_ids(model, OBJECTS)
     kps = propose_keypoints(obs, model, data, ids, ProposalConfig(bandwidth=0.02)).keypoints
     nut = ids["square_nut"]
-    assert sum(k.body_id == nut for k in kps.keypoints) >= 2
+    assert sum(k.body_id == nut for k in kps.detections) >= 2
     saved = env.sim.get_state().flatten()
     try:
         adr = _nut_qpos(model, nut)
@@ -72,18 +72,18 @@ def test_keypoints_move_with_the_nut(square):
         mujoco.mj_forward(model, data)
         moved = world_positions(kps, model, data)
         rz = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
-        for k, p0, p1 in zip(kps.keypoints, kps.world, moved):
+        for k, p0, p1 in zip(kps.detections, kps.world, moved):
             if k.body_id == nut:
                 expected = rz @ (p0 - old_pos) + new_pos
                 assert np.linalg.norm(p1 - expected) < 1e-6
                 assert np.linalg.norm(p1 - p0) > 0.05
                 assert body_surface_distance(model, data, nut, p1, group=1) < 0.01
-            elif k.body == "peg1":
+            elif k.mujoco_body == "peg1":
                 assert np.allclose(p1, p0)
         # a fresh proposal in the moved scene finds the nut where the bound keypoints went
         fresh = propose_keypoints(viewer.observe(data, "agentview"), model, data, ids).keypoints
-        fresh_nut = np.array([k.world for k in fresh.keypoints if k.body_id == nut])
-        moved_nut = moved[[k.body_id == nut for k in kps.keypoints]]
+        fresh_nut = np.array([k.world for k in fresh.detections if k.body_id == nut])
+        moved_nut = moved[[k.body_id == nut for k in kps.detections]]
         assert np.linalg.norm(fresh_nut.mean(0) - moved_nut.mean(0)) < 0.06
     finally:
         env.sim.set_state_from_flattened(saved)
@@ -104,9 +104,9 @@ def test_clip_source_end_to_end_with_random_model(square):
     kps = a.keypoints
     assert kps.source == "clip:ViT-B-32" and a.candidates == 10 and len(kps) >= 2
     assert set(kps.bodies[1:]) <= {"SquareNut_main", "peg1"}
-    for k in kps.keypoints[1:]:
+    for k in kps.detections[1:]:
         assert body_surface_distance(model, data, k.body_id, k.world, group=1) < 0.01
-    scores = [k.score for k in kps.keypoints[1:]]
+    scores = [k.score for k in kps.detections[1:]]
     assert scores == sorted(scores, reverse=True)
 
 

@@ -6,10 +6,13 @@ naming the keypoints it uses); nothing else changes. The files ship as package d
 
 from __future__ import annotations
 
-import json
 from importlib import resources
+from typing import TYPE_CHECKING
 
 from ..errors import ConstraintError
+
+if TYPE_CHECKING:
+    from ..keypoints.keypoint import Keypoint
 
 _DIR = "bundled"
 
@@ -45,10 +48,12 @@ def bundled_program_text(family: str) -> str:
     return path.read_text()
 
 
-def bundled_keypoints(family: str) -> list[dict]:
-    """Keypoint key of the bundled program: index, object, body-frame offset, name."""
+def bundled_keypoints(family: str) -> tuple[Keypoint, ...]:
+    """Keypoint key of the bundled program, by index (read through :mod:`hybridgen.keypoints.serialize`)."""
+    from ..keypoints.serialize import read_keypoints
+
     fam = family if family in available_families() else family_of(family)
     path = _files().joinpath(f"{fam}.json")
     if not path.is_file():
         raise ConstraintError(f"no bundled keypoint key for task family {family!r}")
-    return list(json.loads(path.read_text())["keypoints"])
+    return tuple(sorted(read_keypoints(str(path), path.read_text()), key=lambda k: k.index))

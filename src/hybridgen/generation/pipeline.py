@@ -18,7 +18,7 @@ from ..dataset.hdf5 import DatasetWriter, load_sources
 from ..errors import ConfigError, GenerationError, TaskError
 from ..tasks import get_task
 from .generate import GenStats, generate
-from .replan import KeypointSpec, ReplanContext
+from .replan import ReplanContext
 
 METHODS = ("hybridgen", "mimicgen")
 
@@ -113,6 +113,7 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
     """Keypoints and program for the planner; also writes DIR/keypoints.{png,json}."""
     from ..constraints.store import load_stored_program
     from ..keypoints.command import run_keypoints
+    from ..keypoints.serialize import read_proposal
 
     kp_json = run_dir / "keypoints.json"
     if not kp_json.exists():
@@ -123,9 +124,7 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
         planner = hybrid_planner()
     if program is not None and program.origin.startswith("offline"):
         return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
-    rec = json.loads(kp_json.read_text())
-    kps = [KeypointSpec("end_effector" if k["index"] == 0 else k["object"], tuple(k["body_frame"])) for k in rec["keypoints"]]
-    return ReplanContext(program, kps, planner)
+    return ReplanContext(program, list(read_proposal(kp_json)), planner)
 
 
 def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) -> GenStats:

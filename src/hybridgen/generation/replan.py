@@ -14,15 +14,8 @@ import numpy as np
 
 from .. import geometry as G
 from ..constraints.program import ConstraintProgram, Stage
+from ..keypoints.keypoint import END_EFFECTOR, Keypoint, end_effector_index, env_poses, world_points
 from ..sim.env import SimEnv
-
-
-@dataclass(frozen=True)
-class KeypointSpec:
-    """A task keypoint bound to an object (``end_effector`` for keypoint 0), body-frame offset."""
-
-    object: str
-    local: tuple[float, float, float]
 
 
 @dataclass
@@ -30,7 +23,7 @@ class ReplanContext:
     """What stage 1 needs beyond the sources: the constraint program, keypoints and planner."""
 
     program: ConstraintProgram | None
-    keypoints: list[KeypointSpec]
+    keypoints: list[Keypoint]  # in program numbering: list position = keypoint index
     planner: object | None = None  # hybridgen.planning.PathPlanner; None -> linear interpolation
     calls: int = 0
     failures: int = 0
@@ -51,19 +44,15 @@ class ReplanContext:
     def from_bundled(family: str, program: ConstraintProgram | None, planner=None) -> "ReplanContext":
         from ..constraints.bundled import bundled_keypoints
 
-        kps = [KeypointSpec(k["object"], tuple(k["local"])) for k in sorted(bundled_keypoints(family), key=lambda k: k["index"])]
-        return ReplanContext(program, kps, planner)
+        return ReplanContext(program, list(bundled_keypoints(family)), planner)
 
     def world_keypoints(self, env: SimEnv) -> np.ndarray:
-        eef = env.eef_pose()
-        out = []
-        for kp in self.keypoints:
-            frame = eef if kp.object == "end_effector" else env.object_pose(kp.object)
-            out.append(frame[:3, :3] @ np.asarray(kp.local) + frame[:3, 3])
-        return np.asarray(out)
+        """(K, 3) keypoints in the env's scene now (the hand's at the grip site)."""
+        return world_points(self.keypoints, env_poses(env, [END_EFFECTOR, *(k.body for k in self.keypoints)]))
 
     def held_indices(self, held: str | None) -> list[int]:
-        return [i for i, kp in enumerate(self.keypoints) if kp.object == "end_effector" or (held and kp.object == held)]
+        """Keypoints that move with the hand while carrying ``held``: the hand's and those on ``held``."""
+        return [i for i, kp in enumerate(self.keypoints) if kp.on_hand or (held and kp.body == held)]
 
     def stage_for_run(self, env: SimEnv, held: str | None, goal: np.ndarray) -> Stage | None:
         """The program stage an R run ending at ``goal`` belongs to (multi-stage programs).
@@ -78,7 +67,7 @@ class ReplanContext:
         stages = list(self.program.stages)
         if held is not None:
             for i, s in enumerate(stages[:-1]):
-                if s.is_grasp and s.grasp_keypoint < len(self.keypoints) and self.keypoints[s.grasp_keypoint].object == held:
+                if s.is_grasp and s.grasp_keypoint < len(self.keypoints) and self.keypoints[s.grasp_keypoint].body == held:
                     return stages[i + 1]
             return self.stage_for(True)
         kp = self.world_keypoints(env)
@@ -87,7 +76,7 @@ class ReplanContext:
 
     @property
     def ee_index(self) -> int | None:
-        return next((i for i, k in enumerate(self.keypoints) if k.object == "end_effector"), None)
+        return end_effector_index(self.keypoints)
 
     def stage_for(self, holding: bool) -> Stage | None:
         """Before a grasp: the program's grasp stage; while holding: the stage after it."""
@@ -119,7 +108,7 @@ def plan_run(
     from ..planning.replan import plan_replannable
 
     stage = ctx.stage_for_run(env, held, goal)
-    held_idx = [i for i in ctx.held_indices(held) if ctx.keypoints[i].object != "end_effector"]
+    held_idx = [i for i in ctx.held_indices(held) if not ctx.keypoints[i].on_hand]
     t0 = time.perf_counter()
     res = plan_replannable(
         env, start, goal, stage.paths if stage else (), ctx.world_keypoints(env), held_idx,

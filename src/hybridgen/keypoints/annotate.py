@@ -34,8 +34,8 @@ def annotate(rgb: np.ndarray, kps: KeypointSet, font_size: int | None = None) ->
     img = Image.fromarray(rgb)
     draw = ImageDraw.Draw(img)
     font = _font(font_size or max(9, min(h, w) // 22))
-    for k in kps.keypoints:
-        text = str(k.index)
+    for k in kps.detections:
+        text = str(k.keypoint.index)
         left, top, right, bottom = draw.textbbox((0, 0), text, font=font)
         tw, th = right - left, bottom - top
         pad = max(2, th // 4)

@@ -1,9 +1,10 @@
-"""Keypoints attached to MuJoCo bodies, so they follow objects into new scenes.
+"""Proposed keypoints bound to MuJoCo bodies, so they follow objects into new scenes.
 
 A keypoint found on the nut in the source scene must sit at the same place on the nut
 after the nut has been moved, and travel with the gripper once the nut is grasped.
-Storing each point in its body's frame gives both for free: world positions are
-recomputed from the body poses of whatever sim state is asked about.
+Each :class:`~hybridgen.keypoints.keypoint.Keypoint` stores its point in its body's
+frame; a :class:`Detection` adds where the proposal saw it, so world positions can be
+recomputed from the MuJoCo body poses of whatever sim state is asked about.
 """
 
 from __future__ import annotations
@@ -13,64 +14,62 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KeypointError
+from .keypoint import Keypoint
 
 
 @dataclass(frozen=True)
-class Keypoint:
-    """One numbered keypoint; ``local`` is its position in ``body``'s frame."""
+class Detection:
+    """A keypoint as the proposal found it: its world position, pixel and MuJoCo body then.
 
-    index: int
+    ``keypoint.body`` is the task object's name (``"end_effector"`` for 0, ``""`` for a
+    point on a body that is no task object); ``mujoco_body`` / ``body_id`` is the model
+    body its point is expressed in.
+    """
+
+    keypoint: Keypoint
     world: np.ndarray
     pixel: tuple[int, int]  # (u, v) = (column, row) in the proposal image
-    body: str
+    mujoco_body: str
     body_id: int
-    local: np.ndarray
     score: float = 1.0
-    label: str = ""  # logical object name ("end_effector", "square_nut", ...) when known
 
-    def to_dict(self) -> dict:
-        """JSON-ready record (what ``hybridgen keypoints --json`` writes)."""
-        return {
-            "index": self.index,
-            "world": [round(float(v), 6) for v in self.world],
-            "pixel": [int(self.pixel[0]), int(self.pixel[1])],
-            "body": self.body,
-            "object": self.label,
-            "body_frame": [round(float(v), 6) for v in self.local],
-            "score": round(float(self.score), 6),
-        }
+    def world_in(self, pose: np.ndarray) -> np.ndarray:
+        """(3,) world position with its MuJoCo body at ``pose`` (4x4)."""
+        return self.keypoint.world({self.keypoint.body: pose})
 
 
 @dataclass(frozen=True)
 class KeypointSet:
     """Numbered keypoints (0 = end-effector) and how they were found."""
 
-    keypoints: tuple[Keypoint, ...]
+    detections: tuple[Detection, ...]
     source: str  # "mask" or "clip:<model>"
     camera: str
     image_size: tuple[int, int]  # (height, width)
     meta: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
-        return len(self.keypoints)
+        return len(self.detections)
+
+    @property
+    def keypoints(self) -> tuple[Keypoint, ...]:
+        return tuple(d.keypoint for d in self.detections)
 
     @property
     def world(self) -> np.ndarray:
         """(N, 3) positions in the scene they were proposed in."""
-        return np.array([k.world for k in self.keypoints]).reshape(-1, 3)
+        return np.array([d.world for d in self.detections]).reshape(-1, 3)
 
     @property
     def bodies(self) -> list[str]:
-        return [k.body for k in self.keypoints]
+        """MuJoCo body of each keypoint."""
+        return [d.mujoco_body for d in self.detections]
 
     def to_dict(self) -> dict:
-        return {
-            "source": self.source,
-            "camera": self.camera,
-            "image_size": list(self.image_size),
-            "keypoints": [k.to_dict() for k in self.keypoints],
-            **({"meta": self.meta} if self.meta else {}),
-        }
+        """JSON-ready record (what ``hybridgen keypoints --json`` writes)."""
+        from .serialize import proposal_to_dict
+
+        return proposal_to_dict(self)
 
 
 def body_pose(model, data, body_id: int) -> np.ndarray:
@@ -90,27 +89,22 @@ def to_body_frame(model, data, body_id: int, point_world: np.ndarray) -> np.ndar
 def world_positions(kps: KeypointSet, model, data) -> np.ndarray:
     """(N, 3) keypoint world positions for the state currently in ``data`` (after mj_forward)."""
     out = np.empty((len(kps), 3))
-    for i, k in enumerate(kps.keypoints):
-        if not 0 <= k.body_id < model.nbody:
-            raise KeypointError(f"keypoint {k.index}: body id {k.body_id} not in this model ({model.nbody} bodies)")
-        pose = body_pose(model, data, k.body_id)
-        out[i] = pose[:3, :3] @ k.local + pose[:3, 3]
+    for i, d in enumerate(kps.detections):
+        if not 0 <= d.body_id < model.nbody:
+            raise KeypointError(f"keypoint {d.keypoint.index}: body id {d.body_id} not in this model ({model.nbody} bodies)")
+        out[i] = d.world_in(body_pose(model, data, d.body_id))
     return out
 
 
 def positions_from_poses(kps: KeypointSet, poses: dict[str, np.ndarray]) -> np.ndarray:
-    """(N, 3) positions for hypothetical body poses {body name: 4x4}, e.g. a grasped nut in the planner.
+    """(N, 3) positions for hypothetical MuJoCo body poses {body name: 4x4}, e.g. a grasped nut in the planner.
 
     Keypoints whose body is missing from ``poses`` keep their proposal-time position
     (static bodies such as the peg or the table).
     """
     out = np.empty((len(kps), 3))
-    for i, k in enumerate(kps.keypoints):
-        if k.body in poses:
-            pose = np.asarray(poses[k.body], float)
-            out[i] = pose[:3, :3] @ k.local + pose[:3, 3]
-        else:
-            out[i] = k.world
+    for i, d in enumerate(kps.detections):
+        out[i] = d.world_in(poses[d.mujoco_body]) if d.mujoco_body in poses else d.world
     return out
 
 

@@ -6,7 +6,6 @@ serves the command line, the pipeline and the tests.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +13,10 @@ import numpy as np
 from ..errors import ConfigError, KeypointError
 from .annotate import annotate, heatmap_image, save_png
 from .extract import extract_from_env
+from .keypoint import env_poses
 from .proposal import ProposalConfig
 from .relevance import OpenClipDense, parse_clip_spec
+from .serialize import placed_to_dict, write_record
 
 
 def build_encoder(clip: str | None, device: str = "cpu", input_size: int | None = None) -> OpenClipDense | None:
@@ -59,8 +60,7 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
     if heatmap_png is not None and result.heatmap is not None:
         save_png(heatmap_image(result.heatmap), heatmap_png)
     if out_json is not None:
-        Path(out_json).parent.mkdir(parents=True, exist_ok=True)
-        Path(out_json).write_text(json.dumps(record, indent=2))
+        write_record(out_json, record)
     return record
 
 
@@ -76,15 +76,12 @@ def bundled_named_keypoints(env) -> list[dict]:  # noqa: ANN001 - a hybridgen.si
     if family not in available_families():
         return []
     out = []
-    for k in sorted(bundled_keypoints(family), key=lambda k: k["index"]):
-        name = k["object"]
+    for k in bundled_keypoints(family):
         try:
-            frame = env.eef_pose() if name == "end_effector" else env.object_pose(name)
+            poses = env_poses(env, [k.body])
         except Exception as exc:  # noqa: BLE001 - SimError for a body the model lacks
-            raise KeypointError(f"bundled keypoint {k['index']} ({k.get('name', '')}): {exc}") from None
-        world = frame[:3, :3] @ np.asarray(k["local"], dtype=float) + frame[:3, 3]
-        out.append({"index": int(k["index"]), "object": name, "name": k.get("name", ""),
-                    "body_frame": [float(v) for v in k["local"]], "world": [round(float(v), 6) for v in world]})
+            raise KeypointError(f"bundled keypoint {k.index} ({k.name}): {exc}") from None
+        out.append(placed_to_dict(k, k.world(poses)))
     return out
 
 

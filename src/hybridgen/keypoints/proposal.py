@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, KeypointError
-from .binding import Keypoint, KeypointSet, to_body_frame
+from .binding import Detection, KeypointSet, to_body_frame
 from .camera import backproject_pixels, project
 from .clustering import kmeans, mean_shift, nearest_member
+from .keypoint import END_EFFECTOR, Keypoint
 from .scene import Observation
 
 DEFAULT_EEF_SITE = "gripper0_right_grip_site"
@@ -229,11 +230,11 @@ def assemble(obs: Observation, cands: Candidates, model, data, eef: tuple[np.nda
     labels = labels or {}
     eef_pos, eef_body = eef
     uv, _ = project(obs.camera, eef_pos[None])
-    kps = [Keypoint(0, eef_pos, (int(round(uv[0, 0])), int(round(uv[0, 1]))), body_name(model, eef_body), eef_body,
-                    to_body_frame(model, data, eef_body, eef_pos), 1.0, "end_effector")]
+    kps = [Detection(Keypoint(0, END_EFFECTOR, to_body_frame(model, data, eef_body, eef_pos)), eef_pos,
+                     (int(round(uv[0, 0])), int(round(uv[0, 1]))), body_name(model, eef_body), eef_body, 1.0)]
     for n, i in enumerate(idx, start=1):
         b = int(cands.bodies[i])
         p = cands.points[i]
-        kps.append(Keypoint(n, p, (int(cands.cols[i]), int(cands.rows[i])), body_name(model, b), b,
-                            to_body_frame(model, data, b, p), float(cands.scores[i]), labels.get(b, "")))
+        kps.append(Detection(Keypoint(n, labels.get(b, ""), to_body_frame(model, data, b, p)), p,
+                             (int(cands.cols[i]), int(cands.rows[i])), body_name(model, b), b, float(cands.scores[i])))
     return KeypointSet(tuple(kps), source, obs.camera_name, obs.seg.shape, meta or {})

@@ -40,6 +40,7 @@ import numpy as np
 
 from .. import geometry as G
 from ..errors import PlanningError
+from ..keypoints.keypoint import Keypoint, env_poses
 from .config import PlannerConfig
 from .kinematics import PandaIK
 from .planner import PathConstraint, PathPlanner, PlanResult
@@ -100,16 +101,15 @@ def program_path_constraints(program: Any, stage: int, held_indices: Sequence[in
     return [_ProgramConstraint(c, held) for c in program.stages[stage - 1].paths]
 
 
-def world_keypoints(env: Any, key: Sequence[dict], ee_pose: np.ndarray | None = None) -> np.ndarray:
-    """(K, 3) world keypoints from a keypoint key (``bundled_keypoints(family)``: object + body-frame offset).
+def world_keypoints(env: Any, key: Sequence[Keypoint], ee_pose: np.ndarray | None = None) -> np.ndarray:
+    """(K, 3) world keypoints of a keypoint key (``bundled_keypoints(family)``), row = keypoint index.
 
-    ``object == "end_effector"`` is the grip site (``ee_pose`` or ``env.eef_pose()``).
+    The hand's keypoints sit on the grip site (``ee_pose`` or ``env.eef_pose()``).
     """
+    poses = env_poses(env, [k.body for k in key], ee_pose)
     out = np.zeros((len(key), 3))
     for k in key:
-        i, local = int(k["index"]), np.asarray(k["local"], dtype=float)
-        frame = (env.eef_pose() if ee_pose is None else ee_pose) if k["object"] == "end_effector" else env.object_pose(k["object"])
-        out[i] = frame[:3, :3] @ local + frame[:3, 3]
+        out[k.index] = k.world(poses)
     return out
 
 
