@@ -148,3 +148,37 @@ def test_set_object_pose_puts_the_body_there_at_rest(env):
     mujoco.mj_kinematics(env.mj_model, env.mj_data)
     assert np.allclose(env.object_pose("square_nut"), pose, atol=1e-9)
     assert np.count_nonzero(env.mj_data.qvel == 0.0) == 6  # the nut's free joint only
+
+
+def test_scene_queries_the_experts_use_match_the_raw_model(env):
+    """The Simulator seam's expert queries read the same numbers the experts once read off robosuite."""
+    import mujoco
+
+    from hybridgen.errors import SimError
+    from hybridgen.sim import Simulator
+
+    assert isinstance(env, Simulator)
+    env.reset(5)
+    np.testing.assert_array_equal(env.flat_state(), env.get_state().flat)
+    m, d = env.mj_model, env.mj_data
+    q7 = d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "robot0_joint7")]]
+    assert env.joint_positions().shape == (7,) and env.joint_positions()[-1] == q7
+    handle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "SquareNut_handle_site")
+    np.testing.assert_array_equal(env.site_pos("square_nut", "handle"), d.site_xpos[handle])
+    assert env.table_height() == pytest.approx(0.82)
+    with pytest.raises(SimError):
+        env.joint_qpos("square_nut", "slide")
+    table = make_env("hammer_cleanup_d0")
+    table.reset(0)
+    np.testing.assert_array_equal(table.site_pos("drawer", "handle"), table.env.site_pos("drawer", "handle"))
+    assert table.joint_qpos("drawer", "slide") == table.env.joint_qpos("drawer", "slide")
+    assert table.table_height() == float(table.env.table_offset[2])
+    table.close()
+
+
+def test_upgrade_controller_config_leaves_composite_configs_alone():
+    from hybridgen.sim import upgrade_controller_config
+    from hybridgen.sim.env import controller_config
+
+    cfg = controller_config()
+    assert upgrade_controller_config(cfg) is cfg and upgrade_controller_config(None) is None

@@ -48,6 +48,23 @@ def controller_config() -> dict:
     return robosuite.load_composite_controller_config(controller="BASIC", robot="Panda")
 
 
+_LEGACY_CONTROLLERS = ("OSC_POSE", "OSC_POSITION", "IK_POSE")
+
+
+def upgrade_controller_config(cfg):  # noqa: ANN001, ANN201 - any stored controller_configs value
+    """A robosuite-1.4 controller config (a bare ``OSC_POSE`` dict) as a 1.5 composite one.
+
+    Outside datasets (robomimic Square PH) were written by robosuite 1.4; anything else
+    comes back unchanged.
+    """
+    if not (isinstance(cfg, dict) and "body_parts" not in cfg and cfg.get("type") in _LEGACY_CONTROLLERS):
+        return cfg
+    _import_robosuite()
+    from robosuite.controllers.composite.composite_controller_factory import refactor_composite_controller_config
+
+    return refactor_composite_controller_config(cfg, "Panda", ["right"])
+
+
 @dataclass(frozen=True)
 class Frame:
     """One rendered camera image, the right way up."""
@@ -176,7 +193,7 @@ class SimEnv:
         # start every episode exactly as a replay from its stored flat state will: fresh MuJoCo data
         # and controllers, so `states[0]` + `actions` reproduce the episode (robosuite's reset leaves
         # solver warm-starts and controller memory that a file cannot carry)
-        self.set_state(SimState(flat=np.array(self.env.sim.get_state().flatten()), model_xml=None), xml=False)
+        self.set_state(SimState(flat=self.flat_state(), model_xml=None), xml=False)
 
     def _separated(self, movable: dict, fixtures: dict) -> bool:
         on_table = [v for n, v in movable.items() if self.task.movable[n].relative_to is None]
@@ -187,8 +204,11 @@ class SimEnv:
                     return False
         return True
 
+    def _table_offset(self) -> np.ndarray:
+        return np.asarray(getattr(self.env, "table_offset", (0.0, 0.0, 0.0)), dtype=float)
+
     def _table_xy(self) -> np.ndarray:
-        return np.asarray(getattr(self.env, "table_offset", (0.0, 0.0, 0.0)), dtype=float)[:2]
+        return self._table_offset()[:2]
 
     def _place_fixtures(self, fixtures: dict) -> None:
         model = self.env.sim.model
@@ -244,13 +264,17 @@ class SimEnv:
         data.qpos[q + 3 : q + 7] = G.mat_to_quat_wxyz(new[:3, :3])
         data.qvel[v : v + 6] = 0.0
 
+    def flat_state(self) -> np.ndarray:
+        """robosuite's flattened (time, qpos, qvel): the robomimic ``states`` row."""
+        return np.array(self.env.sim.get_state().flatten())
+
     def get_state(self) -> SimState:
         model, data = self.mj_model, self.mj_data
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         physics = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, physics, spec)
         return SimState(
-            flat=np.array(self.env.sim.get_state().flatten()),
+            flat=self.flat_state(),
             model_xml=self.model_xml(),
             physics=physics,
             controller=self._controller_memory(),
@@ -355,6 +379,33 @@ class SimEnv:
 
     def object_poses(self) -> dict[str, np.ndarray]:
         return {name: self.object_pose(name) for name in self.task.objects}
+
+    # ----------------------------------------------------------------- scene queries (experts)
+    def joint_positions(self) -> np.ndarray:
+        """The arm's joint angles, base to wrist (robosuite's reference joints of the robot)."""
+        return np.array(self.mj_data.qpos[self.env.robots[0]._ref_joint_pos_indexes])
+
+    def site_pos(self, obj: str, site: str) -> np.ndarray:
+        """World position of site ``site`` of task object ``obj`` (HybridTable: any object site;
+        robosuite's nut scenes: the nut's important sites, e.g. ``handle``)."""
+        if isinstance(getattr(self.env, "objects", None), dict):  # HybridTable: models by logical name
+            return self.env.site_pos(obj, site)
+        body = self.task.objects.get(obj, obj)
+        model = next((m for m in getattr(self.env, "nuts", ()) if m.root_body == body), None)
+        if model is None or site not in model.important_sites:
+            raise SimError(f"task {self.task.name}: object {obj!r} has no site {site!r}")
+        sid = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, model.important_sites[site])
+        return np.array(self.mj_data.site_xpos[sid])
+
+    def joint_qpos(self, obj: str, joint: str) -> float:
+        """Position of joint ``joint`` of task object ``obj`` (HybridTable scenes: drawer slide, lid hinge)."""
+        if not hasattr(self.env, "joint_qpos"):
+            raise SimError(f"task {self.task.name}: {self.task.env_name} has no object joints to read")
+        return self.env.joint_qpos(obj, joint)
+
+    def table_height(self) -> float:
+        """World height of the table top."""
+        return float(self._table_offset()[2])
 
     def term_signals(self) -> dict[str, int]:
         return {sig: int(fn(self.env)) for sig, fn in self._signal_fns.items()}
