@@ -21,20 +21,25 @@ class SlowArm:
         self.goal = target[:3, 3].copy()
         return np.zeros(7)
 
-    def step(self, action, target=None) -> None:
+    def step(self, action) -> None:
         d = self.goal - self.pos
         n = np.linalg.norm(d)
         self.pos = self.goal.copy() if n <= self.vmax else self.pos + d / n * self.vmax
+
+    def is_success(self) -> bool:
+        return False
 
 
 def _run(catch_up: tuple[int, float]) -> tuple[list[float], SlowArm]:
     arm = SlowArm(0.02)
     issued: list[float] = []
 
-    class Rec:
-        def step(self, action, target=None):
+    class Rec:  # records only: the tracker steps the arm itself
+        def record(self, action, target=None):
             issued.append(float(target[0, 3]))
-            arm.step(action)
+
+        def record_outcome(self, success):
+            return success
 
     targets = np.stack([G.make_pose([0.04 * (i + 1), 0, 0], np.eye(3)) for i in range(10)])
     _Tracker(arm, Rec(), 0.0, np.random.default_rng(0))(targets, 1.0, b"D", catch_up)
@@ -73,8 +78,11 @@ class LaggingHand:
         self.goal = target[:3, 3].copy()
         return np.zeros(7)
 
-    def step(self) -> None:
+    def step(self, action) -> None:
         self.pos = self.pos + self.alpha * (self.goal - self.pos)
+
+    def is_success(self) -> bool:
+        return False
 
 
 def _hold(bias, gain: float, gripper: float = 1.0, steps: int = 80) -> np.ndarray:
@@ -82,8 +90,11 @@ def _hold(bias, gain: float, gripper: float = 1.0, steps: int = 80) -> np.ndarra
     hand = LaggingHand(0.3, np.asarray(bias, dtype=float))
 
     class Rec:
-        def step(self, action, target=None):
-            hand.step()
+        def record(self, action, target=None):
+            pass
+
+        def record_outcome(self, success):
+            return success
 
     wanted = G.make_pose([0.1, 0.0, 0.0], np.eye(3))
     targets = np.repeat(wanted[None], steps, axis=0)

@@ -8,8 +8,12 @@ action), so that any saved demo can serve as a source for further generation.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..sim.interface import Simulator
 
 
 @dataclass
@@ -67,28 +71,30 @@ def _dones(n: int, success: bool) -> np.ndarray:
 
 
 class Recorder:
-    """Steps a :class:`~hybridgen.sim.env.SimEnv` and logs everything robomimic/MimicGen need.
+    """Logs every executed step of a :class:`~hybridgen.sim.Simulator` for robomimic/MimicGen.
 
+    It never steps the simulator: the executor calls :meth:`record` before its action,
+    steps, then :meth:`record_outcome` (:func:`hybridgen.execution.execute` does all three).
     ``cameras`` lists (name, height, width) to render into ``obs/<name>_image`` each step;
     leave empty for the fast low-dim path.
     """
 
-    def __init__(self, env, cameras: tuple[tuple[str, int, int], ...] = (), full: bool = True):
-        self.env = env
+    def __init__(self, env: Simulator, cameras: tuple[tuple[str, int, int], ...] = (), full: bool = True):
+        self._env = env
         self.cameras = cameras
         self.full = full
         self.episode = Episode(model_xml=env.model_xml())
         self.success_any = False
 
-    def step(self, action: np.ndarray, target: np.ndarray | None = None) -> bool:
-        """Log the pre-action step, execute ``action``; returns whether the task is now solved.
+    def record(self, action: np.ndarray, target: np.ndarray | None = None) -> None:
+        """Log the step about to execute ``action``: the state and observation it is taken from.
 
         ``target`` is the planned target pose (generation stores it noise-free, as MimicGen
         does); by default the pose the action itself commands.
         """
-        env, ep = self.env, self.episode
+        env, ep = self._env, self.episode
         eef = env.eef_pose()
-        ep.states.append(np.array(env.sim.get_state().flatten()))
+        ep.states.append(env.flat_state())
         ep.actions.append(np.array(action, dtype=float))
         ep.eef_pose.append(eef)
         ep.target_pose.append(env.action_to_target(action, eef) if target is None else np.asarray(target))
@@ -102,11 +108,16 @@ class Recorder:
                 ep.obs.setdefault(k, []).append(v)
             for cam, h, w in self.cameras:
                 ep.obs.setdefault(f"{_short(cam)}_image", []).append(env.render(cam, h, w).rgb)
-        env.step(action)
-        ok = env.is_success()
-        ep.rewards.append(float(ok))
+
+    def record_outcome(self, success: bool) -> bool:
+        """Log whether the step just executed solved the task (its reward); returns ``success``.
+
+        The episode counts as a success once any step did (MimicGen's rule).
+        """
+        ok = bool(success)
+        self.episode.rewards.append(float(ok))
         self.success_any |= ok
-        ep.success = self.success_any
+        self.episode.success = self.success_any
         return ok
 
 

@@ -180,7 +180,9 @@ class _Tracker:
             action = self.env.target_to_action(target, g)
             if self.noise > 0:
                 action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
-            self.rec.step(action, target=target)
+            self.rec.record(action, target=target)
+            self.env.step(action)
+            self.rec.record_outcome(self.env.is_success())
             self.labels.append(label)
             if budget > 0 and not repeated and np.linalg.norm(self.env.eef_pose()[:3, 3] - target[:3, 3]) > catch_up[1]:
                 budget, repeated = budget - 1, True

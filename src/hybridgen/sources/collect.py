@@ -9,7 +9,8 @@ import numpy as np
 
 from ..dataset.record import Episode, Recorder
 from ..errors import SimError, SourceError, TaskError
-from ..sim.env import SimEnv
+from ..execution import execute
+from ..sim.interface import Simulator
 from .expert import Phase, Style, run_phases
 from .assembly_expert import three_piece_phases
 from .cleanup_expert import hammer_cleanup_phases, mug_cleanup_phases
@@ -18,7 +19,7 @@ from .fine_expert import coffee_phases, threading_phases
 from .nut_assembly_expert import nut_assembly_phases
 from .square_expert import square_phases
 
-PhaseScript = Callable[[SimEnv, np.random.Generator], Iterator[Phase]]
+PhaseScript = Callable[[Simulator, np.random.Generator], Iterator[Phase]]
 EXPERTS: dict[str, PhaseScript] = {
     "square": square_phases,
     "threading": threading_phases,
@@ -43,23 +44,23 @@ class CollectStats:
                 "sim_errors": self.sim_errors, "success_rate": rate}
 
 
-def expert_for(env: SimEnv) -> PhaseScript:
+def expert_for(env: Simulator) -> PhaseScript:
     try:
         return EXPERTS[env.task.family]
     except KeyError:
         raise TaskError(f"no scripted expert for task family {env.task.family!r} (task {env.task.name})") from None
 
 
-def collect_one(env: SimEnv, seed: int, cameras=(), settle: int = 0) -> Episode:
+def collect_one(env: Simulator, seed: int, cameras=(), settle: int = 0) -> Episode:
     """One scripted attempt from scene ``seed``; the episode says whether it succeeded."""
     rng = np.random.default_rng(seed + 7919)
     env.reset(seed)
     rec = Recorder(env, cameras=cameras)
     style = Style.sample(rng)
-    run_phases(env, expert_for(env)(env, rng), style, rng, rec.step)
+    run_phases(env, expert_for(env)(env, rng), style, rng, rec)
     # a few still steps after success, as a teleoperator lets go and waits
     for _ in range(settle if rec.success_any else 0):
-        rec.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+        execute(env, rec, np.array([0, 0, 0, 0, 0, 0, -1.0]))
     ep = rec.episode
     ep.attrs["seed"] = seed
     ep.success = rec.success_any and env.is_success()
@@ -67,7 +68,7 @@ def collect_one(env: SimEnv, seed: int, cameras=(), settle: int = 0) -> Episode:
 
 
 def collect(
-    env: SimEnv, n: int, seed: int = 0, max_attempts: int | None = None, cameras=(), on_demo=None
+    env: Simulator, n: int, seed: int = 0, max_attempts: int | None = None, cameras=(), on_demo=None
 ) -> tuple[list[Episode], CollectStats]:
     """Collect ``n`` successful demos; failed attempts are counted, not kept."""
     limit = max_attempts or 5 * n + 10

@@ -14,9 +14,11 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .. import geometry as G
-from ..sim.env import SimEnv
+from ..dataset.record import Recorder
+from ..execution import execute
+from ..sim.interface import Simulator
 
-PoseFn = Callable[[SimEnv], np.ndarray]
+PoseFn = Callable[[Simulator], np.ndarray]
 
 
 @dataclass
@@ -34,7 +36,7 @@ class Phase:
     rot_tol: float = 0.05
     hold: int = 0
     max_steps: int = 120
-    until: Callable[[SimEnv], bool] | None = None
+    until: Callable[[Simulator], bool] | None = None
     speed: float = 1.0  # multiplier of the demo's base speed
     servo: bool = False  # compensate the controller's sag (carrying a load far out)
     noise_scale: float = 1.0  # operators are steadier during fine phases
@@ -71,10 +73,8 @@ def _step_toward(cur: np.ndarray, goal: np.ndarray, dmax: float, rmax: float) ->
     return G.make_pose(pos, rot)
 
 
-def run_phases(
-    env: SimEnv, phases: Iterator[Phase], style: Style, rng: np.random.Generator, record: Callable[[np.ndarray], None]
-) -> bool:
-    """Execute phases; ``record(action)`` steps the env and logs. Returns success seen."""
+def run_phases(env: Simulator, phases: Iterator[Phase], style: Style, rng: np.random.Generator, rec: Recorder) -> bool:
+    """Execute phases, each step recorded by ``rec``. Returns success seen."""
     carrot = env.eef_pose()
     servo = _Servo()
     success, grip = False, -1.0
@@ -84,12 +84,12 @@ def run_phases(
         if rng.random() < style.pause_prob:
             for _ in range(int(rng.integers(*style.pause_len))):  # a hesitation: hold still, hand as it was
                 cmd = servo.command(env.eef_pose(), carrot) if phase.servo else carrot
-                success |= _act(env, cmd, grip, style.noise * phase.noise_scale, rng, record)
+                success |= _act(env, cmd, grip, style.noise * phase.noise_scale, rng, rec)
         while steps < phase.max_steps:
             goal = phase.goal(env)
             carrot = _step_toward(carrot, goal, style.speed * phase.speed, style.rot_speed * phase.speed)
             cmd = servo.command(env.eef_pose(), carrot) if phase.servo else carrot
-            success |= _act(env, cmd, phase.gripper, style.noise * phase.noise_scale, rng, record)
+            success |= _act(env, cmd, phase.gripper, style.noise * phase.noise_scale, rng, rec)
             steps += 1
             if phase.until is not None and phase.until(env):
                 break
@@ -128,8 +128,8 @@ class _Servo:
         return G.make_pose(pos, carrot[:3, :3])
 
 
-def _act(env: SimEnv, carrot: np.ndarray, gripper: float, noise: float, rng, record) -> bool:
+def _act(env: Simulator, carrot: np.ndarray, gripper: float, noise: float, rng: np.random.Generator, rec: Recorder) -> bool:
+    """One operator step toward ``carrot``: the action with hand noise, executed and recorded."""
     action = env.target_to_action(carrot, gripper)
     action[:6] = np.clip(action[:6] + rng.normal(0.0, noise, 6), -1.0, 1.0)
-    record(action)
-    return env.is_success()
+    return execute(env, rec, action)
