@@ -14,7 +14,7 @@ from typing import Iterator
 import numpy as np
 
 from .. import geometry as G
-from ..sim.env import SimEnv
+from ..sim.interface import Simulator
 from ..sim.objects.dims import COFFEE
 from .cleanup_expert import open_drawer
 from .expert import Phase
@@ -30,7 +30,7 @@ def _down_nearest(axis: np.ndarray, eef: np.ndarray) -> np.ndarray:
     return _down_rotation(sign * np.asarray(axis, dtype=float))
 
 
-def _mug_grasp_rot(e: SimEnv, max_tilt: float) -> np.ndarray:
+def _mug_grasp_rot(e: Simulator, max_tilt: float) -> np.ndarray:
     """Fingers across the mug (its y); the farther the mug, the more the hand leans out to reach it.
 
     A Panda pointing straight down runs into its elbow limit about 0.76 m from its base;
@@ -60,7 +60,7 @@ def pick_mug(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     max_tilt = np.deg2rad(rng.uniform(22, 28))
 
     def at(dz: float):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             if "mug_rot" not in state:
                 state["mug_rot"] = _mug_grasp_rot(e, max_tilt)
             return G.make_pose(e.object_pose("mug")[:3, 3] + [0, 0, dz], state["mug_rot"])
@@ -72,11 +72,11 @@ def pick_mug(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     yield Phase("close_mug", at(grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
 
 
-def _mug_seat(e: SimEnv) -> tuple[np.ndarray, float]:
+def _mug_seat(e: Simulator) -> tuple[np.ndarray, float]:
     """Mug origin on the plate's site; its y (the finger axis) along the machine's x, the handle in or out."""
     machine = e.object_pose("coffee_machine")
     yaw = nearest_yaw(yaw_of(e.object_pose("mug")[:3, 0]), yaw_of(machine[:3, 1]), np.pi)
-    return e.env.site_pos("coffee_machine", "mug_area"), yaw
+    return e.site_pos("coffee_machine", "mug_area"), yaw
 
 
 def pick_pod(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
@@ -85,7 +85,7 @@ def pick_pod(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     grasp_dz = rng.uniform(0.004, 0.009)  # grip site above the pod centre: fingers on its top half
 
     def at(dz: float):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             if "pod_rot" not in state:
                 state["pod_rot"] = _down_nearest(e.object_pose("drawer")[:3, 0], e.eef_pose())
             return G.make_pose(e.object_pose("coffee_pod")[:3, 3] + [0, 0, dz], state["pod_rot"])
@@ -97,8 +97,8 @@ def pick_pod(rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     yield Phase("close_pod", at(grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
 
 
-def coffee_prep_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
-    table_z = float(env.env.table_offset[2])
+def coffee_prep_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Phase]:
+    table_z = env.table_height()
     state: dict = {}
     yield from pick_mug(rng, state)
     yield from carry_and_seat("mug", rng, _mug_seat, release_above=rng.uniform(0.003, 0.007), lift_z=table_z + rng.uniform(0.11, 0.14),

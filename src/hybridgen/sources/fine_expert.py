@@ -12,7 +12,7 @@ from typing import Iterator
 import numpy as np
 
 from .. import geometry as G
-from ..sim.env import SimEnv
+from ..sim.interface import Simulator
 from ..sim.objects.dims import COFFEE, NEEDLE, POD
 from .expert import Phase
 from .pick_place import eef_for as _eef_for
@@ -24,12 +24,12 @@ from .square_expert import _down_rotation
 
 
 # --------------------------------------------------------------------------- threading
-def _ring(e: SimEnv) -> tuple[np.ndarray, np.ndarray]:
+def _ring(e: Simulator) -> tuple[np.ndarray, np.ndarray]:
     """Ring centre and unit axis (tripod body x) in the world."""
-    return e.env.site_pos("tripod", "ring"), e.object_pose("tripod")[:3, 0]
+    return e.site_pos("tripod", "ring"), e.object_pose("tripod")[:3, 0]
 
 
-def _threading_plan(e: SimEnv) -> dict:
+def _threading_plan(e: Simulator) -> dict:
     """Travel direction through the ring and the grasp side that keeps wrist turns small."""
     needle = e.object_pose("needle")
     centre, axis = _ring(e)
@@ -43,7 +43,7 @@ def _threading_plan(e: SimEnv) -> dict:
     return {"d": d, "goal_yaw": goal_yaw, "side": best[1]}
 
 
-def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
+def threading_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Phase]:
     """Approach the handle, grasp, lift, line the rod up with the ring axis, push through."""
     approach_h = rng.uniform(0.05, 0.10)
     grasp_dx = rng.uniform(-0.012, 0.0)
@@ -53,7 +53,7 @@ def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     depth = rng.uniform(0.025, 0.035)
     state: dict = {}
 
-    def grasp_pose(e: SimEnv, dz: float) -> np.ndarray:
+    def grasp_pose(e: Simulator, dz: float) -> np.ndarray:
         plan = state.setdefault("plan", _threading_plan(e))
         needle = e.object_pose("needle")
         rot = state.setdefault("grasp_rot", _down_rotation(plan["side"] * needle[:3, 1]))
@@ -63,7 +63,7 @@ def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     yield Phase("descend", lambda e: grasp_pose(e, grasp_dz), -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
     yield Phase("close", lambda e: grasp_pose(e, grasp_dz), 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 14)), max_steps=18, noise_scale=0.2)
 
-    def lifted(e: SimEnv) -> np.ndarray:
+    def lifted(e: Simulator) -> np.ndarray:
         start = state.setdefault("lift_from", e.eef_pose())
         centre, _ = _ring(e)
         return G.make_pose(np.array([start[0, 3], start[1, 3], centre[2] + lift_dz]), start[:3, :3])
@@ -71,7 +71,7 @@ def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
     def needle_at(offset: float, dz: float = 0.0):
         """Needle goal: rod along the travel direction, tip ``offset`` metres past the ring plane."""
 
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             d, yaw = state["plan"]["d"], state["plan"]["goal_yaw"]
             centre, _ = _ring(e)
             origin = centre + d * (offset - NEEDLE.rod_end) + [0, 0, dz]
@@ -88,11 +88,11 @@ def threading_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
 
 
 # --------------------------------------------------------------------------- coffee
-def _machine(e: SimEnv) -> np.ndarray:
+def _machine(e: Simulator) -> np.ndarray:
     return e.object_pose("coffee_machine")
 
 
-def _lid_tip_target(e: SimEnv, theta: float, r: float, h: float) -> np.ndarray:
+def _lid_tip_target(e: Simulator, theta: float, r: float, h: float) -> np.ndarray:
     """World point on the lid's outer side at angle ``theta``: radius r from the hinge, h off the face."""
     m = _machine(e)
     hinge = np.asarray(COFFEE.hinge)
@@ -101,7 +101,7 @@ def _lid_tip_target(e: SimEnv, theta: float, r: float, h: float) -> np.ndarray:
     return m[:3, :3] @ local + m[:3, 3]
 
 
-def _hinge_hand_rot(e: SimEnv, state: dict) -> np.ndarray:
+def _hinge_hand_rot(e: Simulator, state: dict) -> np.ndarray:
     """Fingers along the hinge axis (machine x), the sign nearer the wrist yaw at first call."""
     if "rot" not in state:
         mx = _machine(e)[:3, 0]
@@ -111,7 +111,7 @@ def _hinge_hand_rot(e: SimEnv, state: dict) -> np.ndarray:
     return state["rot"]
 
 
-def coffee_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
+def coffee_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Phase]:
     """Grasp the pod from above, drop it into the holder, then sweep the lid shut from behind."""
     approach_h = rng.uniform(0.05, 0.10)
     grasp_dz = rng.uniform(0.004, 0.009)  # grip site above the pod centre: fingers on its top half
@@ -135,27 +135,27 @@ def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, 
     Shared by Coffee and Coffee Preparation; the hand turns to fingers-along-the-hinge on the way.
     """
 
-    def hand_rot(e: SimEnv) -> np.ndarray:
+    def hand_rot(e: Simulator) -> np.ndarray:
         return _hinge_hand_rot(e, state)
 
     holder_top = COFFEE.rim_z + POD.half_height
 
     def pod_over_holder(z_above_rim: float):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             m = _machine(e)
             pos = m[:3, 3] + [0, 0, holder_top + z_above_rim]
             return _eef_for(e, "coffee_pod", G.make_pose(pos, m[:3, :3]))
 
         return goal
 
-    def lifted(e: SimEnv) -> np.ndarray:
+    def lifted(e: Simulator) -> np.ndarray:
         start = state.setdefault("lift_from", e.eef_pose())
         z = _machine(e)[2, 3] + holder_top + carry_h + 0.02
         return G.make_pose(np.array([start[0, 3], start[1, 3], z]), start[:3, :3])
 
     def pod_goal_rot_free(z_above_rim: float):
         # only the position matters for a cylinder: keep the hand's rotation, move the pod
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             g = pod_over_holder(z_above_rim)(e)
             return G.make_pose(g[:3, 3], hand_rot(e))
 
@@ -176,9 +176,9 @@ def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, 
     yield Phase("over_lid", behind_lid(0.06, 0.012), 1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase("behind_lid", behind_lid(0.0, 0.012), 1.0, pos_tol=0.004, rot_tol=0.05, speed=0.6, noise_scale=0.4)
 
-    def sweep(e: SimEnv) -> np.ndarray:
+    def sweep(e: Simulator) -> np.ndarray:
         # the hand leads the lid by a fixed angle: it follows the lid down as it gives way
-        angle = e.env.joint_qpos("coffee_machine", "lid_hinge")
+        angle = e.joint_qpos("coffee_machine", "lid_hinge")
         theta = max(angle - 0.35, -0.15)
         return G.make_pose(_lid_tip_target(e, theta, push_r, 0.004), hand_rot(e))
 

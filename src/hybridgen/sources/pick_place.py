@@ -11,11 +11,11 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .. import geometry as G
-from ..sim.env import SimEnv
+from ..sim.interface import Simulator
 from .expert import Phase
 from .square_expert import _down_rotation
 
-SeatFn = Callable[[SimEnv], tuple[np.ndarray, float]]  # -> (object centre when seated, object yaw)
+SeatFn = Callable[[Simulator], tuple[np.ndarray, float]]  # -> (object centre when seated, object yaw)
 
 
 def yaw_of(v: np.ndarray) -> float:
@@ -37,7 +37,7 @@ def down_grasp(obj: np.ndarray, eef: np.ndarray, period: float = np.pi / 2) -> n
     return _down_rotation(np.array([np.cos(want), np.sin(want), 0.0]))
 
 
-def eef_for(e: SimEnv, obj: str, obj_goal: np.ndarray) -> np.ndarray:
+def eef_for(e: Simulator, obj: str, obj_goal: np.ndarray) -> np.ndarray:
     """Grip-site goal that puts the held object at ``obj_goal`` given its live pose in the hand."""
     return obj_goal @ G.pose_inv(G.pose_inv(e.eef_pose()) @ e.object_pose(obj))
 
@@ -47,14 +47,14 @@ def hold(name: str, gripper: float, steps: int) -> Phase:
 
 
 def rise(state: dict, key: str, dz: float, gripper: float, **kw) -> Phase:
-    def goal(e: SimEnv) -> np.ndarray:
+    def goal(e: Simulator) -> np.ndarray:
         start = state.setdefault(key, e.eef_pose())
         return G.make_pose(start[:3, 3] + [0, 0, dz], start[:3, :3])
 
     return Phase(key, goal, gripper, pos_tol=0.01, rot_tol=0.2, **kw)
 
 
-def pick(obj: str, rng: np.random.Generator, grasp_dz: float, rot: Callable[[SimEnv], np.ndarray] | None = None,
+def pick(obj: str, rng: np.random.Generator, grasp_dz: float, rot: Callable[[Simulator], np.ndarray] | None = None,
          state: dict | None = None) -> Iterator[Phase]:
     """Approach above ``obj``, descend to ``grasp_dz`` above its origin, close."""
     state = {} if state is None else state
@@ -62,7 +62,7 @@ def pick(obj: str, rng: np.random.Generator, grasp_dz: float, rot: Callable[[Sim
     key = f"rot_{obj}"
 
     def at(dz: float):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             if key not in state:
                 state[key] = rot(e) if rot is not None else down_grasp(e.object_pose(obj), e.eef_pose())
             return G.make_pose(e.object_pose(obj)[:3, 3] + [0, 0, dz], state[key])
@@ -82,7 +82,7 @@ def carry_and_seat(obj: str, rng: np.random.Generator, seat: SeatFn, release_abo
     k = f"seat_{obj}"
 
     def obj_at(dz: float):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             pos, yaw = seat(e)
             if k not in state:
                 state[k] = yaw
@@ -90,11 +90,11 @@ def carry_and_seat(obj: str, rng: np.random.Generator, seat: SeatFn, release_abo
 
         return goal
 
-    def lifted(e: SimEnv) -> np.ndarray:
+    def lifted(e: Simulator) -> np.ndarray:
         start = state.setdefault(f"lift_{obj}", e.eef_pose())
         return G.make_pose(np.array([start[0, 3], start[1, 3], lift_z]), start[:3, :3])
 
-    def above(e: SimEnv) -> np.ndarray:
+    def above(e: Simulator) -> np.ndarray:
         g = obj_at(0.0)(e)
         z = max(lift_z, g[2, 3] + hover)
         return G.make_pose(np.array([g[0, 3], g[1, 3], z]), g[:3, :3])

@@ -15,24 +15,22 @@ import numpy as np
 from ..dataset.hdf5 import DatasetWriter, _attr_str, demo_names, open_dataset
 from ..dataset.record import Episode
 from ..errors import DatasetError
-from ..sim.env import SimEnv
+from ..sim import upgrade_controller_config
+from ..sim.interface import Simulator
 from ..sim.state import SimState
 
 
 def convert_env_args(env_args: dict) -> dict:
     """robosuite-1.4 controller configs (a bare ``OSC_POSE`` dict) become 1.5 composite ones."""
     kwargs = dict(env_args.get("env_kwargs", {}))
-    cfg = kwargs.get("controller_configs")
-    if isinstance(cfg, dict) and "body_parts" not in cfg and cfg.get("type") in ("OSC_POSE", "OSC_POSITION", "IK_POSE"):
-        from robosuite.controllers.composite.composite_controller_factory import refactor_composite_controller_config
-
-        kwargs["controller_configs"] = refactor_composite_controller_config(cfg, "Panda", ["right"])
+    if "controller_configs" in kwargs:
+        kwargs["controller_configs"] = upgrade_controller_config(kwargs["controller_configs"])
     out = dict(env_args)
     out["env_kwargs"] = kwargs
     return out
 
 
-def _episode_from_states(env: SimEnv, states: np.ndarray, actions: np.ndarray, model_xml: str) -> Episode:
+def _episode_from_states(env: Simulator, states: np.ndarray, actions: np.ndarray, model_xml: str) -> Episode:
     ep = Episode(model_xml=model_xml)
     for t, (flat, action) in enumerate(zip(states, actions)):
         env.set_state(SimState(flat=flat, model_xml=model_xml))
@@ -53,7 +51,7 @@ def _episode_from_states(env: SimEnv, states: np.ndarray, actions: np.ndarray, m
     return ep
 
 
-def prepare(src: str | os.PathLike, out: str | os.PathLike, env: SimEnv) -> int:
+def prepare(src: str | os.PathLike, out: str | os.PathLike, env: Simulator) -> int:
     """Write ``out`` with every demo of ``src`` plus its datagen info; returns demos written."""
     if os.path.exists(out):
         raise DatasetError(f"{out} already exists; choose another --out")

@@ -4,22 +4,18 @@ from __future__ import annotations
 
 from typing import Iterator
 
-import mujoco
 import numpy as np
 
 from .. import geometry as G
-from ..sim.env import SimEnv
+from ..sim.interface import Simulator
 from .expert import Phase
 
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def _handle_pos(env: SimEnv, nut: str = "square_nut") -> np.ndarray:
+def _handle_pos(env: Simulator, nut: str = "square_nut") -> np.ndarray:
     """World position of a nut's handle site (``nut``: logical name in the task spec)."""
-    body = env.task.objects[nut]
-    site = next(n for n in env.env.nuts if n.root_body == body).important_sites["handle"]
-    sid = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_SITE, site)
-    return np.array(env.mj_data.site_xpos[sid])
+    return env.site_pos(nut, "handle")
 
 
 def _grasp_rotation(nut: np.ndarray, current: np.ndarray, max_turn: float = np.deg2rad(150)) -> np.ndarray:
@@ -48,9 +44,8 @@ _WRIST_PER_YAW = -1.3
 _WRIST_SAFE = 2.4
 
 
-def _wrist_angle(env: SimEnv) -> float:
-    robot = env.env.robots[0]
-    return float(env.sim.data.qpos[robot._ref_joint_pos_indexes[-1]])
+def _wrist_angle(env: Simulator) -> float:
+    return float(env.joint_positions()[-1])
 
 
 def _wrist_penalty(wrist: float, turn: float) -> float:
@@ -108,13 +103,13 @@ def _peg_yaw_goal(nut: np.ndarray, peg: np.ndarray, step: float = np.pi / 2, wri
     return float(min(cands, key=cost))
 
 
-def square_phases(env: SimEnv, rng: np.random.Generator) -> Iterator[Phase]:
+def square_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Phase]:
     """Square: the square nut onto the square peg (its hole fits every quarter turn)."""
     return nut_phases(env, rng, "square_nut", "square_peg")
 
 
 def nut_phases(
-    env: SimEnv, rng: np.random.Generator, nut: str, peg: str, yaw_step: float = np.pi / 2, last: bool = True,
+    env: Simulator, rng: np.random.Generator, nut: str, peg: str, yaw_step: float = np.pi / 2, last: bool = True,
     careful: bool = False,
 ) -> Iterator[Phase]:
     """One nut onto one peg, with per-demo variation: approach height, via point, lift height, speed.
@@ -131,10 +126,10 @@ def nut_phases(
 
     state: dict = {}
 
-    def wrist(e: SimEnv) -> float | None:
+    def wrist(e: Simulator) -> float | None:
         return _wrist_angle(e) if careful else None
 
-    def above_handle(e: SimEnv) -> np.ndarray:
+    def above_handle(e: Simulator) -> np.ndarray:
         if "grasp_rot" not in state:
             pose, eef = e.object_pose(nut), e.eef_pose()
             if careful:
@@ -144,25 +139,25 @@ def nut_phases(
         rot = state["grasp_rot"]
         return G.make_pose(_handle_pos(e, nut) + [0, 0, approach_h], rot)
 
-    def at_handle(e: SimEnv) -> np.ndarray:
+    def at_handle(e: Simulator) -> np.ndarray:
         return G.make_pose(_handle_pos(e, nut) + [0, 0, grasp_dz], state["grasp_rot"])
 
     yield Phase("approach", above_handle, -1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase("descend", at_handle, -1.0, pos_tol=0.002, rot_tol=0.03, speed=0.6, hold=2, noise_scale=0.3)
     yield Phase("close", at_handle, 1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(10, 15)), max_steps=20, noise_scale=0.2)
 
-    def eef_for_nut(e: SimEnv, nut_goal: np.ndarray) -> np.ndarray:
+    def eef_for_nut(e: Simulator, nut_goal: np.ndarray) -> np.ndarray:
         # closed loop: the nut's pose in the hand is measured live, so slip is corrected
         nut_in_eef = G.pose_inv(e.eef_pose()) @ e.object_pose(nut)
         return nut_goal @ G.pose_inv(nut_in_eef)
 
-    def lifted(e: SimEnv) -> np.ndarray:
+    def lifted(e: Simulator) -> np.ndarray:
         eef = e.eef_pose()
         start = state.setdefault("lift_from", eef.copy())
         return G.make_pose(np.array([start[0, 3], start[1, 3], lift_z]), start[:3, :3])
 
     def nut_over_peg(height: float, extra=np.zeros(3)):
-        def goal(e: SimEnv) -> np.ndarray:
+        def goal(e: Simulator) -> np.ndarray:
             peg_pose = e.object_pose(peg)
             yaw = state.setdefault("nut_yaw", _peg_yaw_goal(e.object_pose(nut), peg_pose, yaw_step, wrist(e)))
             pos = np.array([peg_pose[0, 3], peg_pose[1, 3], height]) + extra
@@ -170,7 +165,7 @@ def nut_phases(
 
         return goal
 
-    def via_goal(e: SimEnv) -> np.ndarray:
+    def via_goal(e: Simulator) -> np.ndarray:
         nut_pose, peg_pose = e.object_pose(nut), e.object_pose(peg)
         yaw = state.setdefault("nut_yaw", _peg_yaw_goal(nut_pose, peg_pose, yaw_step, wrist(e)))
         mid = state.setdefault("via", 0.5 * (nut_pose[:3, 3] + peg_pose[:3, 3]))
@@ -192,7 +187,7 @@ def nut_phases(
     )
     yield Phase("release", lambda e: e.eef_pose(), -1.0, pos_tol=1.0, rot_tol=1.0, hold=int(rng.integers(6, 10)), max_steps=12)
 
-    def retreat(e: SimEnv) -> np.ndarray:
+    def retreat(e: Simulator) -> np.ndarray:
         start = state.setdefault("retreat_from", e.eef_pose())
         return G.make_pose(start[:3, 3] + [0, 0, 0.10], start[:3, :3])
 
@@ -202,7 +197,7 @@ def nut_phases(
         yield from _clear_of_peg(env, rng, state)
 
 
-def _clear_of_peg(env: SimEnv, rng: np.random.Generator, state: dict) -> Iterator[Phase]:
+def _clear_of_peg(env: Simulator, rng: np.random.Generator, state: dict) -> Iterator[Phase]:
     """Lift the fingers off the nut, then pull back toward the robot with the fingers pitched back.
 
     At the pegs' distance the arm is near full reach; pulling a hand that points straight
@@ -214,11 +209,11 @@ def _clear_of_peg(env: SimEnv, rng: np.random.Generator, state: dict) -> Iterato
     back = rng.uniform([0.18, -0.03, 0.0], [0.25, 0.03, 0.01])
     pitch = float(rng.uniform(0.25, 0.4))
 
-    def up(e: SimEnv) -> np.ndarray:
+    def up(e: Simulator) -> np.ndarray:
         start = state.setdefault("retreat_from", e.eef_pose())
         return G.make_pose(start[:3, 3] + [0, 0, rise], start[:3, :3])
 
-    def away(e: SimEnv) -> np.ndarray:
+    def away(e: Simulator) -> np.ndarray:
         start = state["retreat_from"]
         out = start[:3, 3] - e.robot_base_pose()[:3, 3]
         out[2] = 0.0
