@@ -14,8 +14,9 @@ import numpy as np
 
 from .. import geometry as G
 from ..constraints.program import ConstraintProgram, Stage
+from ..keypoints.bundled import bundled_keypoints
 from ..keypoints.keypoint import END_EFFECTOR, Keypoint, end_effector_index, env_poses, world_points
-from ..sim.env import SimEnv
+from ..sim.interface import Simulator
 
 
 @dataclass
@@ -42,11 +43,9 @@ class ReplanContext:
 
     @staticmethod
     def from_bundled(family: str, program: ConstraintProgram | None, planner=None) -> "ReplanContext":
-        from ..constraints.bundled import bundled_keypoints
-
         return ReplanContext(program, list(bundled_keypoints(family)), planner)
 
-    def world_keypoints(self, env: SimEnv) -> np.ndarray:
+    def world_keypoints(self, env: Simulator) -> np.ndarray:
         """(K, 3) keypoints in the env's scene now (the hand's at the grip site)."""
         return world_points(self.keypoints, env_poses(env, [END_EFFECTOR, *(k.body for k in self.keypoints)]))
 
@@ -54,7 +53,7 @@ class ReplanContext:
         """Keypoints that move with the hand while carrying ``held``: the hand's and those on ``held``."""
         return [i for i, kp in enumerate(self.keypoints) if kp.on_hand or (held and kp.body == held)]
 
-    def stage_for_run(self, env: SimEnv, held: str | None, goal: np.ndarray) -> Stage | None:
+    def stage_for_run(self, env: Simulator, held: str | None, goal: np.ndarray) -> Stage | None:
         """The program stage an R run ending at ``goal`` belongs to (multi-stage programs).
 
         Carrying ``held``: the stage after the grasp of a keypoint on ``held`` (its transport).
@@ -97,7 +96,7 @@ def linear_path(start: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
 
 
 def plan_run(
-    env: SimEnv, ctx: ReplanContext, start: np.ndarray, goal: np.ndarray, n_source: int, held: str | None,
+    env: Simulator, ctx: ReplanContext, start: np.ndarray, goal: np.ndarray, n_source: int, held: str | None,
     fallback: np.ndarray, gripper: float, seed: int,
 ) -> np.ndarray:
     """Targets for one R run from ``start`` to ``goal`` (goal excluded: the D run begins there)."""

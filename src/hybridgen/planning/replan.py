@@ -3,7 +3,7 @@
     from hybridgen.planning.replan import plan_replannable, program_path_constraints
 
     res = plan_replannable(
-        env,                      # hybridgen.sim SimEnv (or anything with mj_model / mj_data / task)
+        env,                      # a hybridgen.sim Simulator (planning reads its mj_model / mj_data / task)
         start, goal,              # (4, 4) world grip-site poses: where the robot is / the next D run's first target
         path_constraints=program.stages[stage - 1].paths,   # or any f(end_effector, keypoints) -> cost
         keypoints_world=kp,       # (K, 3) world keypoints *now*; index 0 = the end-effector
@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import mujoco
 import numpy as np
@@ -46,11 +46,14 @@ from .kinematics import PandaIK
 from .planner import PathConstraint, PathPlanner, PlanResult
 from .scene import PlanningScene
 
+if TYPE_CHECKING:
+    from ..sim.interface import Simulator
+
 EE_SITE = "gripper0_right_grip_site"
 _PROGRAM_ERROR_COST = 1.0  # cost of a sample where a program function raised
 
 
-def resolve_body(env: Any, name: str) -> str:
+def resolve_body(env: Simulator, name: str) -> str:
     """MuJoCo body name of a task object (``"square_nut"`` -> ``"SquareNut_main"``) or a raw body name."""
     task = getattr(env, "task", None)
     objects = getattr(task, "objects", {}) or {}
@@ -60,7 +63,7 @@ def resolve_body(env: Any, name: str) -> str:
     return body
 
 
-def planning_scene(env: Any, held_bodies: Iterable[str] = ()) -> PlanningScene:
+def planning_scene(env: Simulator, held_bodies: Iterable[str] = ()) -> PlanningScene:
     """The planner's snapshot of the env now: obstacles, gripper (+ held bodies) proxies, arm joints."""
     return PlanningScene.from_mujoco(
         env.mj_model, env.mj_data, ee_site=EE_SITE, held_bodies=[resolve_body(env, b) for b in held_bodies]
@@ -101,7 +104,7 @@ def program_path_constraints(program: Any, stage: int, held_indices: Sequence[in
     return [_ProgramConstraint(c, held) for c in program.stages[stage - 1].paths]
 
 
-def world_keypoints(env: Any, key: Sequence[Keypoint], ee_pose: np.ndarray | None = None) -> np.ndarray:
+def world_keypoints(env: Simulator, key: Sequence[Keypoint], ee_pose: np.ndarray | None = None) -> np.ndarray:
     """(K, 3) world keypoints of a keypoint key (``bundled_keypoints(family)``), row = keypoint index.
 
     The hand's keypoints sit on the grip site (``ee_pose`` or ``env.eef_pose()``).
@@ -135,7 +138,7 @@ class ReplanProblem:
 
 
 def prepare_replannable(
-    env: Any,
+    env: Simulator,
     start: np.ndarray,
     goal: np.ndarray,
     path_constraints: Sequence[Callable | Any] = (),
@@ -179,7 +182,7 @@ def prepare_replannable(
 
 
 def plan_replannable(
-    env: Any,
+    env: Simulator,
     start: np.ndarray,
     goal: np.ndarray,
     path_constraints: Sequence[Callable | Any] = (),

@@ -1,12 +1,13 @@
 """Replay a demo's stored states in a simulator: its video for the VLM, its contacts.
 
-Uses only the env interface (``set_state``, ``render``, ``mj_model``/``mj_data``,
-``body_id``), so any env that restores flattened robomimic states works.
+Uses only the simulator seam (:class:`~hybridgen.sim.Simulator`: ``set_state``, ``render``,
+``mj_model``/``mj_data``, ``body_id``), so any env that restores flattened robomimic states works.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,10 +15,13 @@ from ..errors import SegmentationError
 from ..vlm.media import Video
 from .shapes import Box, extents_from_model
 
+if TYPE_CHECKING:
+    from ..sim.interface import Simulator
+
 DEFAULT_FPS = 20.0  # robosuite control rate of the source demos
 
 
-def replay(env, states: Sequence[np.ndarray], model_xml: str | None = None) -> Iterator[int]:  # noqa: ANN001
+def replay(env: Simulator, states: Sequence[np.ndarray], model_xml: str | None = None) -> Iterator[int]:
     """Set each stored state in turn (yielding its step index)."""
     from ..sim.state import SimState
 
@@ -29,7 +33,7 @@ def replay(env, states: Sequence[np.ndarray], model_xml: str | None = None) -> I
         yield t
 
 
-def render_demo_video(env, states: Sequence[np.ndarray], fps: float = DEFAULT_FPS, *,  # noqa: ANN001
+def render_demo_video(env: Simulator, states: Sequence[np.ndarray], fps: float = DEFAULT_FPS, *,
                       model_xml: str | None = None, camera: str = "agentview", height: int = 256,
                       width: int = 256) -> Video:
     """The demo as the VLM sees it: one agentview frame per step at the control rate."""
@@ -48,7 +52,7 @@ def _subtree(model, root: int) -> set[int]:  # noqa: ANN001
     return bodies
 
 
-def contact_masks(env, states: Sequence[np.ndarray], pairs: list[tuple[str, str]],  # noqa: ANN001
+def contact_masks(env: Simulator, states: Sequence[np.ndarray], pairs: list[tuple[str, str]],
                   margin: float = 0.0, model_xml: str | None = None) -> dict[tuple[str, str], np.ndarray]:
     """Per pair, the steps where MuJoCo reports a contact (dist <= margin) between the two objects."""
     out = {p: np.zeros(len(states), dtype=bool) for p in pairs}
@@ -68,7 +72,7 @@ def contact_masks(env, states: Sequence[np.ndarray], pairs: list[tuple[str, str]
     return out
 
 
-def model_extents(env, objects: Sequence[str], state: np.ndarray | None = None,  # noqa: ANN001
+def model_extents(env: Simulator, objects: Sequence[str], state: np.ndarray | None = None,
                   model_xml: str | None = None) -> dict[str, Box]:
     """Body-frame collision boxes of task objects read from the simulator's model."""
     if state is not None:
