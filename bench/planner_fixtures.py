@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from hybridgen import geometry as G
-from hybridgen.constraints.bundled import bundled_keypoints
+from hybridgen.keypoints.bundled import bundled_keypoints
 from hybridgen.constraints.store import load_stored_program
 from hybridgen.dataset.hdf5 import load_sources
 from hybridgen.errors import PlanningError

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hybridgen import geometry as G
-from hybridgen.constraints import available_families, bundled_keypoints, bundled_program_text, parse_program
+from hybridgen.constraints import available_families, bundled_program_text, parse_program
+from hybridgen.keypoints.bundled import bundled_keypoints
 from hybridgen.constraints.check import check_file
 from hybridgen.generation.replan import ReplanContext
 from hybridgen.tasks import all_tasks

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hybridgen.keypoints.bundled import bundled_keypoints
 from hybridgen.constraints import (
-    ConstraintRuleError, available_families, bundled_keypoints, bundled_program_text, extract_code, parse_program,
+    ConstraintRuleError, available_families, bundled_program_text, extract_code, parse_program,
 )
 from hybridgen.constraints.check import check_file
 

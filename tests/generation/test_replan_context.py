@@ -6,7 +6,8 @@ import pickle
 
 import numpy as np
 
-from hybridgen.constraints.bundled import bundled_keypoints, bundled_program_text
+from hybridgen.constraints.bundled import bundled_program_text
+from hybridgen.keypoints.bundled import bundled_keypoints
 from hybridgen.constraints.program import parse_program
 from hybridgen.generation.replan import ReplanContext
 from hybridgen.keypoints.keypoint import END_EFFECTOR

@@ -115,9 +115,10 @@ def test_a_missing_file_is_a_keypoint_error(tmp_path):
 def test_every_bundled_key_reads_through_the_one_reader():
     from importlib import resources
 
-    from hybridgen.constraints.bundled import available_families, bundled_keypoints
+    from hybridgen.constraints.bundled import available_families
+    from hybridgen.keypoints.bundled import bundled_keypoints
 
-    folder = resources.files("hybridgen.constraints").joinpath("bundled")
+    folder = resources.files("hybridgen.keypoints").joinpath("bundled")
     for family in available_families():
         raw = json.loads(folder.joinpath(f"{family}.json").read_text())["keypoints"]
         assert all("body_frame" in e and "local" not in e for e in raw), family

@@ -13,7 +13,8 @@ pytestmark = pytest.mark.sim
 @pytest.fixture(scope="module")
 def segments():
     from bench.planner_fixtures import source_segments
-    from hybridgen.constraints.bundled import bundled_keypoints, bundled_program_text
+    from hybridgen.constraints.bundled import bundled_program_text
+    from hybridgen.keypoints.bundled import bundled_keypoints
     from hybridgen.constraints.program import parse_program
     from hybridgen.dataset.hdf5 import SourceDemo
     from hybridgen.segmentation.analyze import physics_labels

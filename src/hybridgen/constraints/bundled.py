@@ -1,18 +1,14 @@
-"""Bundled answers for the offline backend: one program (and keypoint key) per task family.
+"""Bundled answers for the offline backend: one constraint program per task family.
 
-Adding a task = dropping ``bundled/<family>.py.txt`` (and optionally ``<family>.json``
+Adding a task = dropping ``bundled/<family>.py.txt`` (and ``keypoints/bundled/<family>.json``
 naming the keypoints it uses); nothing else changes. The files ship as package data.
 """
 
 from __future__ import annotations
 
 from importlib import resources
-from typing import TYPE_CHECKING
-
-from ..errors import ConstraintError
-
-if TYPE_CHECKING:
-    from ..keypoints.keypoint import Keypoint
+from ..errors import ConstraintError, TaskError
+from ..tasks import get_task
 
 _DIR = "bundled"
 
@@ -29,9 +25,6 @@ def available_families() -> tuple[str, ...]:
 
 def family_of(task: str) -> str:
     """'square_d1' -> 'square' (variants share the family's answer): the registry's family, else the name less '_dN'."""
-    from ..errors import TaskError
-    from ..tasks import get_task
-
     try:
         return get_task(task).family
     except TaskError:
@@ -46,14 +39,3 @@ def bundled_program_text(family: str) -> str:
         raise ConstraintError(f"no bundled constraint program for task family {family!r}; "
                               f"bundled: {', '.join(available_families()) or 'none'}")
     return path.read_text()
-
-
-def bundled_keypoints(family: str) -> tuple[Keypoint, ...]:
-    """Keypoint key of the bundled program, by index (read through :mod:`hybridgen.keypoints.serialize`)."""
-    from ..keypoints.serialize import read_keypoints
-
-    fam = family if family in available_families() else family_of(family)
-    path = _files().joinpath(f"{fam}.json")
-    if not path.is_file():
-        raise ConstraintError(f"no bundled keypoint key for task family {family!r}")
-    return tuple(sorted(read_keypoints(str(path), path.read_text()), key=lambda k: k.index))

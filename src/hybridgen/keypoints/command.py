@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..constraints.bundled import available_families
 from ..errors import ConfigError, KeypointError
 from .annotate import annotate, heatmap_image, save_png
+from .bundled import bundled_keypoints
 from .extract import extract_from_env
 from .keypoint import env_poses
 from .proposal import ProposalConfig
@@ -70,8 +72,6 @@ def bundled_named_keypoints(env) -> list[dict]:  # noqa: ANN001 - a hybridgen.si
     They are what stage 1 plans with under the offline backend; placing each on its body
     here also checks that every body the key names exists in the task's model.
     """
-    from ..constraints.bundled import available_families, bundled_keypoints
-
     family = env.task.family
     if family not in available_families():
         return []
