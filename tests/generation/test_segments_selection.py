@@ -93,17 +93,29 @@ def test_grasp_drift_measures_slip_in_the_hand_and_ignores_open_steps():
 def test_sources_whose_object_slipped_in_the_hand_are_not_selected_while_holding():
     from dataclasses import replace
 
-    from hybridgen.generation.attempt import _rigid_sources
+    from hybridgen.generation.attempt import rigid_sources
     from hybridgen.generation.config import ExecutionConfig
 
     sources = [_carried(30, None), _carried(30, 10), _carried(30, 25, slip=(0.001, 0.5))]
     segs = [[(0, 5), (5, 30)]] * 3
     rigid = ExecutionConfig(max_grasp_drift=0.02, max_grasp_rot=15.0)
-    cfg = GenerationConfig(transform="grasp_relative", execution=rigid)
-    assert _rigid_sources(sources, segs, 1, "square_nut", cfg) == [0]  # slid 3 cm; turned 29 deg
-    assert _rigid_sources(sources, segs, 1, None, cfg) == [0, 1, 2]  # nothing held: no test
-    assert _rigid_sources(sources, segs, 1, "square_nut", replace(cfg, execution=replace(rigid, max_grasp_drift=None))) == [0, 1, 2]
-    assert _rigid_sources(sources[1:], segs[1:], 1, "square_nut", cfg) == [0, 1]  # none rigid: keep all
+    carried = [(1, "square_nut")]
+    assert rigid_sources(sources, segs, carried, rigid) == [0]  # slid 3 cm; turned 29 deg
+    assert rigid_sources(sources, segs, [], rigid) == [0, 1, 2]  # nothing held: no test
+    assert rigid_sources(sources, segs, carried, replace(rigid, max_grasp_drift=None)) == [0, 1, 2]
+    assert rigid_sources(sources[1:], segs[1:], carried, rigid) == [0, 1]  # none rigid: keep all
+
+
+def test_a_per_episode_choice_checks_every_carried_segment_it_will_execute():
+    from hybridgen.generation.attempt import rigid_sources
+    from hybridgen.generation.config import ExecutionConfig
+
+    # MimicGen picks one source at subtask 0 for the episode: a slip in a later carry rules it out there too
+    sources = [_carried(30, 25), _carried(30, None)]
+    segs = [[(0, 5), (5, 20), (20, 30)]] * 2
+    rigid = ExecutionConfig(max_grasp_drift=0.02)
+    assert rigid_sources(sources, segs, [(1, "square_nut")], rigid) == [0, 1]
+    assert rigid_sources(sources, segs, [(1, "square_nut"), (2, "square_nut")], rigid) == [1]
 
 
 def _grasping(offset_x: float, close_at: int = 20, n: int = 30) -> SourceDemo:

@@ -13,14 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import geometry as G
-from ..config import GenerationConfig
 from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
 from ..segmentation.boundaries import subtask_segments
 from ..sim.env import SimEnv
 from .replan import ReplanContext, plan_run
-from .selection import select_source
-from .transforms import grasp_drift, grasp_relative, object_centric, relative_grasp
+from .config import ExecutionConfig, GenerationConfig
+from .selection import Poses, make_strategy, select
+from .transforms import grasp_drift, grasp_relative, object_centric
 
 
 @dataclass
@@ -64,23 +64,7 @@ def choose_segment(
     sub = env.task.subtasks[k]
     held = env.task.held_in(k)
     ref_now = env.object_pose(sub.object_ref)
-    pool = _rigid_sources(sources, segments, k, held, cfg) if source is None else []
-    if pool and cfg.grasp_consensus is not None and k + 1 < len(env.task.subtasks) and not held:
-        pool = consensus_grasp_sources(sources, segments, k, env.task.held_in(k + 1), pool, cfg.grasp_consensus)
-    extra = None
-    starts = {i: segments[i][k][0] for i in pool}
-    if cfg.selection == "nearest_robot":
-        cands = [sources[i].eef_pose[s] for i, s in starts.items()]
-        current = env.eef_pose()
-    elif cfg.selection == "grt" and held:
-        cands = [relative_grasp(sources[i].object_poses[sub.object_ref][s], sources[i].object_poses[held][s]) for i, s in starts.items()]
-        current = relative_grasp(ref_now, env.object_pose(held))
-        if cfg.grt_place_weight > 0:  # also prefer sources recorded where the target object is now
-            extra = [cfg.grt_place_weight * G.pose_distance(sources[i].object_poses[sub.object_ref][s], ref_now) for i, s in starts.items()]
-    else:
-        cands = [sources[i].object_poses[sub.object_ref][s] for i, s in starts.items()]
-        current = ref_now
-    i = pool[select_source(cfg.selection, rng, cands, current, cfg.top_k, extra)] if source is None else source
+    i = source if source is not None else _select(env, sources, segments, k, cfg, rng)
     s, e = segments[i][k]
     src = sources[i]
     if cfg.transform == "grasp_relative" and held:
@@ -88,26 +72,47 @@ def choose_segment(
             src.target_pose[s:e], src.eef_pose[s], src.object_poses[held][s], src.object_poses[sub.object_ref][s],
             ref_now, env.eef_pose(), env.object_pose(held),
         )
-        held_path = object_centric(src.object_poses[held][s:e], src.object_poses[sub.object_ref][s], ref_now)
     else:
         targets = object_centric(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
-        held_path = None
+    # where the source's held object went, carried into the scene (what the object servo tracks)
+    held_path = object_centric(src.object_poses[held][s:e], src.object_poses[sub.object_ref][s], ref_now) if held else None
     return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path)
 
 
-def _rigid_sources(sources: list[SourceDemo], segments, k: int, held: str | None, cfg: GenerationConfig) -> list[int]:
-    """Sources whose segment ``k`` keeps the held object rigid in the hand (all, if none does or no check)."""
+def _select(env: SimEnv, sources: list[SourceDemo], segments, k: int, cfg: GenerationConfig,
+            rng: np.random.Generator) -> int:
+    """The configured strategy's pick among the sources the execution checks admit for subtask ``k``."""
+    sub, held, ex = env.task.subtasks[k], env.task.held_in(k), cfg.execution
+    covers = [k] if cfg.select_src_per_subtask else range(k, len(env.task.subtasks))  # what this choice executes
+    pool = rigid_sources(sources, segments, [(j, env.task.held_in(j)) for j in covers if env.task.held_in(j)], ex)
+    if pool and ex.grasp_consensus is not None and k + 1 < len(env.task.subtasks) and not held:
+        pool = consensus_grasp_sources(sources, segments, k, env.task.held_in(k + 1), pool, ex.grasp_consensus)
+    strategy = make_strategy(cfg.selection, ex.grt_place_weight)
+    now = Poses(env.eef_pose(), env.object_pose(sub.object_ref), env.object_pose(held) if held else None)
+    cands = [_poses_at(sources[i], segments[i][k][0], sub.object_ref, held) for i in pool]
+    return pool[select(strategy, now, cands, rng, cfg.top_k)]
+
+
+def _poses_at(src: SourceDemo, t: int, ref: str, held: str | None) -> Poses:
+    return Poses(src.eef_pose[t], src.object_poses[ref][t], src.object_poses[held][t] if held else None)
+
+
+def rigid_sources(sources: list[SourceDemo], segments, carried: list[tuple[int, str]], ex: ExecutionConfig) -> list[int]:
+    """Sources whose segments ``carried`` = [(subtask, held object)] keep the object rigid in the hand.
+
+    All sources if the check is off, nothing is carried, or no source passes.
+    """
     everyone = list(range(len(sources)))
-    if cfg.max_grasp_drift is None or cfg.transform != "grasp_relative" or not held:
+    if ex.max_grasp_drift is None or not carried:
         return everyone
-    keep = []
-    for i in everyone:
-        s, e = segments[i][k]
-        src = sources[i]
-        dp, da = grasp_drift(src.eef_pose[s:e], src.object_poses[held][s:e], src.gripper_action[s:e, 0] > 0)
-        if dp <= cfg.max_grasp_drift and np.degrees(da) <= cfg.max_grasp_rot:
-            keep.append(i)
+    keep = [i for i in everyone if all(_rigid(sources[i], segments[i][k], held, ex) for k, held in carried)]
     return keep or everyone
+
+
+def _rigid(src: SourceDemo, seg: tuple[int, int], held: str, ex: ExecutionConfig) -> bool:
+    s, e = seg
+    dp, da = grasp_drift(src.eef_pose[s:e], src.object_poses[held][s:e], src.gripper_action[s:e, 0] > 0)
+    return dp <= ex.max_grasp_drift and np.degrees(da) <= ex.max_grasp_rot
 
 
 def close_offset(src: SourceDemo, seg: tuple[int, int], obj: str) -> np.ndarray:
@@ -207,8 +212,9 @@ def execute_segment(
                 interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
                 hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
                 track(np.concatenate([interp, hold]), last_grip, b"R")
-            catch = (cfg.catch_up, cfg.catch_up_tol) if seg.held else (0, 0.0)
-            servo = (cfg.servo, seg.held_path[a:b], seg.held) if cfg.servo and seg.held_path is not None else None
+            ex = cfg.execution
+            catch = (ex.catch_up, ex.catch_up_tol) if seg.held else (0, 0.0)
+            servo = (ex.servo, seg.held_path[a:b], seg.held) if ex.servo and seg.held_path is not None else None
             track(seg.targets[a:b], seg.gripper[a:b], lab, catch, servo)
         last_target = track.rec.episode.target_pose[-1]
     return last_target

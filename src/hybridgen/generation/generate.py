@@ -10,7 +10,7 @@ from typing import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from ..config import GenerationConfig
+from .config import GenerationConfig
 from ..dataset.hdf5 import DatasetWriter, SourceDemo
 from ..errors import GenerationError, SimError
 from ..sim.env import SimEnv

@@ -6,19 +6,28 @@ continues what is partial (the generators resume by attempt index).
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import shutil
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
-from ..config import GenerationConfig
+from ..constraints.store import load_stored_program
 from ..dataset.hdf5 import DatasetWriter, load_sources
 from ..errors import ConfigError, GenerationError, TaskError
+from ..keypoints.command import annotated_scene, run_keypoints
+from ..options import option
+from ..planning import PathPlanner, PlannerConfig
+from ..segmentation.analyze import analyze_sources
+from ..sim import make_env
+from ..sources.collect import collect
 from ..tasks import get_task
+from ..vlm.registry import BACKENDS
+from .config import EXECUTION_MODES, ExecutionConfig, GenerationConfig
 from .generate import GenStats, generate
 from .replan import ReplanContext
+from .selection import STRATEGIES
 
 METHODS = ("hybridgen", "mimicgen")
 
@@ -27,35 +36,50 @@ METHODS = ("hybridgen", "mimicgen")
 class RunConfig:
     """The whole pipeline; the fields are ``hybridgen run``'s options."""
 
-    task: str = "square_d0"
-    out: str = "out/run"
-    source: str | None = None  # an existing source file; default: collect ``sources`` demos
-    source_task: str | None = None  # where sources are collected (default: the family's d0)
-    sources: int = 10
-    stage1: int = 50
-    num: int = 1000
-    vlm: str = "offline"
-    vlm_model: str | None = None
-    vlm_cache: str | None = None
-    method: str = "hybridgen"
-    no_vlm: bool = False  # ablation (b): R runs by linear interpolation instead of the planner
-    selection: str = "grt"
-    seed: int = 0
-    max_attempts_factor: float = 6.0  # give up on a stage after this many attempts per wanted demo
-    progress: bool = True
-    workers: int = 1  # attempt processes per stage
+    task: str = option("square_d0", "task variant to generate for")
+    out: str = option("out/run", "run directory (a rerun resumes)")
+    source: str | None = option(None, "an existing source file (default: collect --sources demos)")
+    source_task: str | None = option(None, "where sources are collected (default: the family's d0)")
+    sources: int = option(10, "source demos to collect")
+    stage1: int = option(50, "stage-1 demos (replanned by the constrained planner)")
+    num: int = option(1000, "final demos")
+    vlm: str = option("offline", "who labels D/R and writes the constraint program", choices=BACKENDS)
+    vlm_model: str | None = option(None, "model name for --vlm gemini|openai")
+    vlm_cache: str | None = option(None, "directory of cached VLM answers")
+    method: str = option("hybridgen", "hybridgen (two stages) or mimicgen (the baseline)", choices=METHODS)
+    no_vlm: bool = option(False, "ablation (b): R runs by linear interpolation instead of the planner")
+    selection: str = option("grt", "HybridGen's source selection (MimicGen keeps nearest_object)",
+                          choices=tuple(STRATEGIES))
+    seed: int = option(0, "base seed (stage 2 uses seed + 1)")
+    max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
+    progress: bool = option(True, "progress bar with live success rate")
+    workers: int = option(1, "attempt processes per stage")
+    execution: ExecutionConfig | None = field(default=None, metadata={
+        "help": "execution extras (default: the method's, see default_execution)", "modes": EXECUTION_MODES})
+    planner: PlannerConfig = field(default_factory=PlannerConfig, metadata={"prefix": "planner_"})
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ConfigError(f"method={self.method!r}: expected one of {METHODS}")
         if self.sources <= 0 or self.stage1 <= 0 or self.num <= 0:
-            raise ConfigError("sources, stage1 and num must be positive")
+            raise ConfigError(f"sources={self.sources}, stage1={self.stage1}, num={self.num}: expected positive")
+        if self.selection not in STRATEGIES:
+            raise ConfigError(f"selection={self.selection!r}: expected one of {tuple(STRATEGIES)}")
+        if self.vlm not in BACKENDS:
+            raise ConfigError(f"vlm={self.vlm!r}: expected one of {BACKENDS}")
+        if self.workers < 1:
+            raise ConfigError(f"workers={self.workers}: expected >= 1")
+
+
+def default_execution(method: str) -> ExecutionConfig:
+    """The execution a method gets when ``--execution`` is not given.
+
+    HybridGen: the enhanced set its two stages were tuned with; MimicGen: its published open loop.
+    """
+    return ExecutionConfig.preset("enhanced" if method == "hybridgen" else "paper")
 
 
 def _collect_sources(cfg: RunConfig, path: Path) -> None:
-    from ..sim import make_env
-    from ..sources.collect import collect
-
     task = get_task(cfg.task)
     src_task = cfg.source_task or (f"{task.family}_d0" if _known(f"{task.family}_d0") else task.name)
     env = make_env(src_task)
@@ -89,24 +113,13 @@ def prepare_sources(cfg: RunConfig, run_dir: Path) -> Path:
     return path
 
 
-def analyze_sources(cfg: RunConfig, src: Path) -> None:
+def analyze_run_sources(cfg: RunConfig, src: Path) -> None:
     """D/R labels and the constraint program, stored in DIR/source.hdf5 (skipped when present)."""
-    from ..constraints.store import load_stored_program
-    from ..segmentation.analyze import analyze_command
-
     if load_stored_program(src) is not None and all("pose_labels" in s.extra for s in load_sources(src)):
         return
-    from functools import partial
-
-    from ..keypoints.command import annotated_scene
-
     first = load_sources(src)[0]
     image = None if cfg.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
-    out = io.StringIO()
-    rc = analyze_command(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, out=out,
-                         keypoint_image=image)
-    if rc != 0:
-        raise GenerationError(f"analysis of {src} failed:\n{out.getvalue()}")
+    analyze_sources(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, keypoint_image=image)
 
 
 def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
@@ -121,15 +134,13 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
     program = load_stored_program(src)
     planner = None
     if not cfg.no_vlm:
-        planner = hybrid_planner()
+        planner = hybrid_planner(cfg.planner)
     if program is not None and program.origin.startswith("offline"):
         return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
     return ReplanContext(program, list(read_proposal(kp_json)), planner)
 
 
 def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) -> GenStats:
-    from ..sim import make_env
-
     env = make_env(cfg.task)
     try:
         return generate(env, sources, gen, out, resume=True, progress=cfg.progress, ctx=ctx, workers=cfg.workers)
@@ -137,29 +148,16 @@ def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) 
         env.close()
 
 
-# Execution settings of both HybridGen stages (square_d1 stage 2, 40 seeds, 50-demo stage-1 pool:
-# 24/40 open loop; catch-up 26/40; + rigid-grasp sources, place-aware GRT and the object servo 31/40).
-HYBRID_CATCH_UP = 60  # extra half-speed steps while a carried object lags its path
-HYBRID_EXECUTION = dict(catch_up=HYBRID_CATCH_UP, max_grasp_drift=0.02, max_grasp_rot=15.0, grt_place_weight=1.0, servo=2.0)
-
-
-# Stage 1's planner could start each solve from a seeded random detour (PlannerConfig.explore, m). On the
-# ablation's sources, 0.2 raised square_d0 stage-1 path diversity 0.095 -> 0.116 m at equal stage-1 success,
-# but stage 2 from such pools did worse: square_d2, 80 held-out seeds, 54/80 (0.2) and 56/80 (0.2 only with
-# the hand free) vs 64/80 (0). Off.
-HYBRID_EXPLORE = 0.0
-
-
-def hybrid_planner():
+def hybrid_planner(cfg: PlannerConfig | None = None) -> PathPlanner:
     """The path planner of HybridGen's stage 1."""
-    from ..planning import PathPlanner, PlannerConfig
-
-    return PathPlanner(PlannerConfig(explore=HYBRID_EXPLORE))
+    return PathPlanner(cfg or PlannerConfig())
 
 
-def hybrid_generation(base: GenerationConfig, selection: str = "grt") -> GenerationConfig:
-    """HybridGen's generator on top of ``base``: Eq. 4 transforms, a source per subtask, closed-loop carrying."""
-    return replace(base, transform="grasp_relative", selection=selection, select_src_per_subtask=True, **HYBRID_EXECUTION)
+def hybrid_generation(base: GenerationConfig, selection: str = "grt",
+                      execution: ExecutionConfig | None = None) -> GenerationConfig:
+    """HybridGen's generator on top of ``base``: Eq. 4 transforms and a source per subtask."""
+    ex = execution if execution is not None else default_execution("hybridgen")
+    return replace(base, transform="grasp_relative", selection=selection, select_src_per_subtask=True, execution=ex)
 
 
 def run_pipeline(cfg: RunConfig) -> dict:
@@ -167,16 +165,17 @@ def run_pipeline(cfg: RunConfig) -> dict:
     run_dir = Path(cfg.out)
     run_dir.mkdir(parents=True, exist_ok=True)
     src = prepare_sources(cfg, run_dir)
-    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed)
-    summary: dict = {"config": asdict(cfg), "source": str(src)}
+    ex = cfg.execution if cfg.execution is not None else default_execution(cfg.method)
+    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=ex)
+    summary: dict = {"config": asdict(cfg), "execution": asdict(ex), "source": str(src)}
     if cfg.method == "mimicgen":
         gen = replace(base, max_attempts=_cap(cfg, cfg.num))
         st = _stage(cfg, load_sources(src), gen, run_dir / "mimicgen.hdf5")
         summary["mimicgen"] = {"file": str(run_dir / "mimicgen.hdf5"), **st.as_dict()}
     else:
-        analyze_sources(cfg, src)
+        analyze_run_sources(cfg, src)
         ctx = keypoint_context(cfg, run_dir, src)
-        hyb = hybrid_generation(base, cfg.selection)
+        hyb = hybrid_generation(base, cfg.selection, ex)
         s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
         st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
         summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}

@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import geometry as G
 from ..constraints.program import ConstraintProgram, Stage
+from ..keypoints.bundled import bundled_keypoints
 from ..keypoints.keypoint import END_EFFECTOR, Keypoint, end_effector_index, env_poses, world_points
 from ..sim.interface import Simulator
 
@@ -42,8 +43,6 @@ class ReplanContext:
 
     @staticmethod
     def from_bundled(family: str, program: ConstraintProgram | None, planner=None) -> "ReplanContext":
-        from ..constraints.bundled import bundled_keypoints
-
         return ReplanContext(program, list(bundled_keypoints(family)), planner)
 
     def world_keypoints(self, env: Simulator) -> np.ndarray:
