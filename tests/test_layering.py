@@ -26,12 +26,6 @@ ALLOWED: dict[tuple[str, str], str] = {
     ("generation/attempt.py", "self.env"): "_Tracker's own field holding the Simulator it executes on, not robosuite's env",
     ("training/evaluate.py", "self.env"): "ObservationFeed's own field holding the Simulator it observes, not robosuite's env",
 }
-# being moved out of the package into bench/ concurrently; drop these once they are gone
-MOVING_OUT: dict[str, str] = {
-    "planning/square_segments.py": "builds its own robosuite env for a benchmark; moving to bench/",
-    "planning/source_segments.py": "benchmark code; moving to bench/",
-    "planning/baseline.py": "benchmark code; moving to bench/",
-}
 
 
 def _is_robosuite(name: str | None) -> bool:
@@ -76,7 +70,7 @@ def _modules() -> list[tuple[str, Path]]:
     out = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).as_posix()
-        if rel.split("/")[0] != "sim" and rel not in MOVING_OUT:
+        if rel.split("/")[0] != "sim":
             out.append((rel, path))
     return out
 
