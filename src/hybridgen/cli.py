@@ -231,7 +231,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
     out_json = args.json or str(Path(args.checkpoint).with_name(f"eval_{args.task}_seed{args.seed}.json"))
     res = evaluate_checkpoint(args.checkpoint, args.task, episodes=args.episodes, seed=args.seed, video=args.video,
-                              out_json=out_json, progress=not args.quiet)
+                              out_json=out_json, horizon=args.horizon, progress=not args.quiet)
     print(f"{args.checkpoint} on {args.task}: {res.successes}/{res.episodes} successes "
           f"({100 * res.success_rate:.1f}%), horizon {res.horizon}, {res.seconds:.0f} s -> {out_json}")
     if args.video:
@@ -266,7 +266,8 @@ def _add_training_commands(sub) -> None:  # noqa: ANN001 - argparse's private su
     t.add_argument("--eval-episodes", dest="eval_episodes", type=int, default=50)
     t.add_argument("--task", default=None, help="evaluation task (default: the dataset's env_args)")
     t.add_argument("--save-every", dest="save_every", type=int, default=None, help="write last.pth every N epochs")
-    t.add_argument("--threads", type=int, default=None, help="torch threads for training (default: torch's)")
+    t.add_argument("--threads", type=int, default=1,
+                   help="torch threads (default 1: on a shared 2-core CPU two threads were ~8x slower)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last.pth")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(fn=_cmd_train)
@@ -276,6 +277,7 @@ def _add_training_commands(sub) -> None:  # noqa: ANN001 - argparse's private su
     e.add_argument("--task", required=True)
     e.add_argument("--episodes", type=int, default=50)
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--horizon", type=int, default=None, help="steps per episode (default: the task's horizon)")
     e.add_argument("--video", default=None, help="MP4 of the first 3 episodes (agentview)")
     e.add_argument("--json", default=None, help="outcome file (default: eval_<task>_seed<S>.json beside CKPT)")
     e.add_argument("--quiet", action="store_true")

@@ -270,17 +270,20 @@ def evaluate_checkpoint(
     seed: int = 0,
     video: str | os.PathLike | None = None,
     out_json: str | os.PathLike | None = None,
+    horizon: int | None = None,
     progress: bool = True,
 ) -> EvalResult:
     """``hybridgen eval``: load, check the task against the checkpoint's dataset, roll out, write JSON."""
     if episodes < 1:
         raise TrainingError(f"--episodes must be at least 1 (got {episodes})")
+    if horizon is not None and horizon < 1:
+        raise TrainingError(f"--horizon must be at least 1 (got {horizon})")
     ckpt = read_checkpoint(checkpoint)
     check_task(ckpt["env_metadata"], task, str(checkpoint))
     policy = load_policy(checkpoint, ckpt)
     env = make_eval_env(policy.env_meta, task)
     try:
-        result = evaluate_policy(policy, env, task, episodes, seed=seed, video=video, progress=progress)
+        result = evaluate_policy(policy, env, task, episodes, seed=seed, horizon=horizon, video=video, progress=progress)
     finally:
         env.close()
     if out_json:

@@ -99,13 +99,17 @@ class ImageEncoder:
         rgb.core_class = "VisualCore"
         rgb.core_kwargs.feature_dimension = self.feature_dimension
         rgb.core_kwargs.backbone_class = self.backbone
-        rgb.core_kwargs.backbone_kwargs = {"pretrained": False, "input_coord_conv": False}
+        for node, values in (
+            (rgb.core_kwargs.backbone_kwargs, {"pretrained": False, "input_coord_conv": False}),
+            (rgb.core_kwargs.pool_kwargs, {"num_kp": self.num_kp, "learnable_temperature": False,
+                                           "temperature": 1.0, "noise_std": 0.0}),
+            (rgb.obs_randomizer_kwargs, {"crop_height": self.crop, "crop_width": self.crop, "num_crops": 1,
+                                         "pos_enc": False}),
+        ):
+            for k, v in values.items():
+                node[k] = v
         rgb.core_kwargs.pool_class = "SpatialSoftmax"
-        rgb.core_kwargs.pool_kwargs = {"num_kp": self.num_kp, "learnable_temperature": False, "temperature": 1.0,
-                                       "noise_std": 0.0}
         rgb.obs_randomizer_class = "CropRandomizer"
-        rgb.obs_randomizer_kwargs = {"crop_height": self.crop, "crop_width": self.crop, "num_crops": 1,
-                                     "pos_enc": False}
 
 
 class Preset(Protocol):

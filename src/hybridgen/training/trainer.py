@@ -55,7 +55,7 @@ class TrainRequest:
     overrides: dict[str, Any] = field(default_factory=dict)  # dotted robomimic config keys (tests: tiny nets)
     resume: bool = False
     progress: bool = True
-    threads: int | None = None
+    threads: int | None = 1  # torch threads; 2 on a busy 2-core machine ran BC-RNN at 2 steps/s vs 17 with 1
 
 
 @dataclass
