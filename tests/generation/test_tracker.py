@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybridgen import geometry as G
-from hybridgen.generation.attempt import _Tracker
+from hybridgen.generation.attempt import CatchUp, Servo, _Tracker
 
 
 class SlowArm:
@@ -31,6 +31,7 @@ class SlowArm:
 
 
 def _run(catch_up: tuple[int, float]) -> tuple[list[float], SlowArm]:
+    """Track 10 targets; ``catch_up`` = (budget, tol)."""
     arm = SlowArm(0.02)
     issued: list[float] = []
 
@@ -42,7 +43,7 @@ def _run(catch_up: tuple[int, float]) -> tuple[list[float], SlowArm]:
             return success
 
     targets = np.stack([G.make_pose([0.04 * (i + 1), 0, 0], np.eye(3)) for i in range(10)])
-    _Tracker(arm, Rec(), 0.0, np.random.default_rng(0))(targets, 1.0, b"D", catch_up)
+    _Tracker(arm, Rec(), 0.0, np.random.default_rng(0))(targets, 1.0, b"D", CatchUp(*catch_up))
     return issued, arm
 
 
@@ -98,8 +99,8 @@ def _hold(bias, gain: float, gripper: float = 1.0, steps: int = 80) -> np.ndarra
 
     wanted = G.make_pose([0.1, 0.0, 0.0], np.eye(3))
     targets = np.repeat(wanted[None], steps, axis=0)
-    servo = (gain, targets, "nut") if gain else None
-    _Tracker(hand, Rec(), 0.0, np.random.default_rng(0))(targets, gripper, b"D", (0, 0.0), servo)
+    servo = Servo(gain, targets, "nut") if gain else None
+    _Tracker(hand, Rec(), 0.0, np.random.default_rng(0))(targets, gripper, b"D", None, servo)
     return hand.object_pose("nut")[:3, 3] - wanted[:3, 3]
 
 

@@ -17,7 +17,7 @@ from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
 from ..segmentation.boundaries import subtask_segments
 from ..sim.env import SimEnv
-from .replan import ReplanContext, plan_run
+from .replan import ReplanContext, RRun, plan_run
 from .config import ExecutionConfig, GenerationConfig
 from .selection import Poses, make_strategy, select
 from .transforms import grasp_drift, grasp_relative, object_centric
@@ -164,6 +164,23 @@ def _servo_target(target: np.ndarray, wanted_obj: np.ndarray, obj_now: np.ndarra
     return out
 
 
+@dataclass(frozen=True)
+class CatchUp:
+    """While the arm is more than ``tol`` m behind a target, issue it once more (at most ``budget`` extra steps)."""
+
+    budget: int
+    tol: float
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Shift hand targets by ``gain`` times ``obj``'s error from ``path`` (its wanted poses, one per target)."""
+
+    gain: float
+    path: np.ndarray
+    obj: str
+
+
 class _Tracker:
     """Executes targets with MimicGen's action rule and logs labels beside the recorder."""
 
@@ -171,17 +188,16 @@ class _Tracker:
         self.env, self.rec, self.noise, self.rng = env, rec, noise, rng
         self.labels: list[bytes] = []
 
-    def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: tuple[int, float] = (0, 0.0),
-                 servo: tuple[float, np.ndarray, str] | None = None) -> None:
-        """Track ``targets``. ``catch_up`` = (budget, tol): while the arm is more than ``tol`` m behind
-        a target, issue it once more (half speed, at most ``budget`` extra steps), so a lagging arm
-        follows the path's shape instead of cutting across it late."""
+    def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: CatchUp | None = None,
+                 servo: Servo | None = None) -> None:
+        """Track ``targets``. With ``catch_up`` a lagging arm follows the path's shape instead of cutting
+        across it late; with ``servo`` the held object, not only the hand, is steered to its path."""
         grip = np.broadcast_to(np.asarray(gripper, dtype=float), (len(targets),))
-        budget, t, repeated = catch_up[0], 0, False
+        budget, t, repeated = (catch_up.budget if catch_up else 0), 0, False
         while t < len(targets):
             target, g = targets[t], grip[t]
             if servo is not None and g > 0:
-                target = _servo_target(target, servo[1][t], self.env.object_pose(servo[2]), servo[0])
+                target = _servo_target(target, servo.path[t], self.env.object_pose(servo.obj), servo.gain)
             action = self.env.target_to_action(target, g)
             if self.noise > 0:
                 action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
@@ -189,35 +205,46 @@ class _Tracker:
             self.env.step(action)
             self.rec.record_outcome(self.env.is_success())
             self.labels.append(label)
-            if budget > 0 and not repeated and np.linalg.norm(self.env.eef_pose()[:3, 3] - target[:3, 3]) > catch_up[1]:
+            if budget > 0 and not repeated and np.linalg.norm(self.env.eef_pose()[:3, 3] - target[:3, 3]) > catch_up.tol:
                 budget, repeated = budget - 1, True
             else:
                 t, repeated = t + 1, False
 
 
-def execute_segment(
-    env: SimEnv, seg: Segment, cfg: GenerationConfig, track: _Tracker, last_target: np.ndarray, last_grip: float,
-    ctx: ReplanContext | None, seed: int,
-) -> np.ndarray:
-    """Stitch, (re)plan and track one segment online; returns the last target pose."""
-    pieces = runs(seg.labels) if cfg.replan != "none" else [(b"D", 0, len(seg.targets))]
-    for j, (lab, a, b) in enumerate(pieces):
-        if lab == b"R":
-            goal = seg.targets[b] if b < len(seg.targets) else seg.targets[b - 1]
-            ctx_run = ctx if cfg.replan == "planner" else ReplanContext(None, [], None)
-            poses = plan_run(env, ctx_run, last_target, goal, b - a, seg.held, seg.targets[a:b], float(seg.gripper[a]), seed)
-            track(poses, seg.gripper[a], b"R")
-        else:
-            if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended
-                interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
-                hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
-                track(np.concatenate([interp, hold]), last_grip, b"R")
-            ex = cfg.execution
-            catch = (ex.catch_up, ex.catch_up_tol) if seg.held else (0, 0.0)
-            servo = (ex.servo, seg.held_path[a:b], seg.held) if ex.servo and seg.held_path is not None else None
-            track(seg.targets[a:b], seg.gripper[a:b], lab, catch, servo)
-        last_target = track.rec.episode.target_pose[-1]
-    return last_target
+@dataclass
+class _Executor:
+    """Stitches, (re)plans and tracks the segments of one attempt, in order."""
+
+    env: SimEnv
+    cfg: GenerationConfig
+    track: _Tracker
+    ctx: ReplanContext | None
+
+    def segment(self, seg: Segment, last_target: np.ndarray, last_grip: float, seed: int) -> np.ndarray:
+        """Execute one segment from where the last one ended; returns its last target pose."""
+        cfg, track = self.cfg, self.track
+        pieces = runs(seg.labels) if cfg.replan != "none" else [(b"D", 0, len(seg.targets))]
+        for j, (lab, a, b) in enumerate(pieces):
+            if lab == b"R":
+                goal = seg.targets[b] if b < len(seg.targets) else seg.targets[b - 1]
+                ctx = self.ctx if cfg.replan == "planner" else ReplanContext(None, [], None)
+                run = RRun(last_target, goal, b - a, seg.held, seg.targets[a:b], float(seg.gripper[a]))
+                track(plan_run(self.env, ctx, run, seed), seg.gripper[a], b"R")
+            else:
+                if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended
+                    interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
+                    hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
+                    track(np.concatenate([interp, hold]), last_grip, b"R")
+                track(seg.targets[a:b], seg.gripper[a:b], lab, *self._closed_loop(seg, a, b))
+            last_target = track.rec.episode.target_pose[-1]
+        return last_target
+
+    def _closed_loop(self, seg: Segment, a: int, b: int) -> tuple[CatchUp | None, Servo | None]:
+        """The execution extras that act on poses a..b of ``seg`` (both only while an object is held)."""
+        ex = self.cfg.execution
+        catch = CatchUp(ex.catch_up, ex.catch_up_tol) if seg.held and ex.catch_up else None
+        servo = Servo(ex.servo, seg.held_path[a:b], seg.held) if ex.servo and seg.held_path is not None else None
+        return catch, servo
 
 
 def run_attempt(
@@ -229,6 +256,7 @@ def run_attempt(
     segments = [subtask_segments(src, env.task, rng) for src in sources]
     rec = Recorder(env, cameras=cameras)
     track = _Tracker(env, rec, cfg.action_noise, rng)
+    executor = _Executor(env, cfg, track, ctx)
     last_target, last_grip = env.eef_pose(), -1.0
     inds: list[int] = []
     failed: int | None = None
@@ -238,7 +266,7 @@ def run_attempt(
         seg = choose_segment(env, sources, segments, k, cfg, rng, source=keep)
         inds.append(seg.source)
         before = len(rec.episode)
-        last_target = execute_segment(env, seg, cfg, track, last_target, last_grip, ctx, seed + k)
+        last_target = executor.segment(seg, last_target, last_grip, seed + k)
         last_grip = float(seg.gripper[-1])
         sub_steps.append(len(rec.episode) - before)
         if failed is None and sub.term_signal is not None:

@@ -8,14 +8,18 @@ poses of that run, and is counted.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import geometry as G
-from ..constraints.program import ConstraintProgram, Stage
+from ..constraints.errors import ConstraintError
+from ..constraints.program import ConstraintProgram, Stage, parse_program
 from ..keypoints.bundled import bundled_keypoints
 from ..keypoints.keypoint import END_EFFECTOR, Keypoint, end_effector_index, env_poses, world_points
+from ..planning import PathPlanner
+from ..planning.replan import plan_replannable
 from ..sim.interface import Simulator
 
 
@@ -95,23 +99,28 @@ def linear_path(start: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([G.interpolate_poses(start, goal, n - 1), goal[None]])
 
 
-def plan_run(
-    env: Simulator, ctx: ReplanContext, start: np.ndarray, goal: np.ndarray, n_source: int, held: str | None,
-    fallback: np.ndarray, gripper: float, seed: int,
-) -> np.ndarray:
-    """Targets for one R run from ``start`` to ``goal`` (goal excluded: the D run begins there)."""
+@dataclass(frozen=True)
+class RRun:
+    """One replannable run: from ``start`` to ``goal`` in about ``steps`` steps, what is held, the source's poses."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    steps: int
+    held: str | None
+    fallback: np.ndarray  # the transformed source poses, used when the planner fails
+    gripper: float
+
+
+def plan_run(env: Simulator, ctx: ReplanContext, run: RRun, seed: int) -> np.ndarray:
+    """Targets for one R run (goal excluded: the D run begins there)."""
     if ctx.planner is None:
-        return linear_path(start, goal, n_source)[:-1] if n_source > 1 else goal[None]
-    import time
-
-    from ..planning.replan import plan_replannable
-
-    stage = ctx.stage_for_run(env, held, goal)
-    held_idx = [i for i in ctx.held_indices(held) if not ctx.keypoints[i].on_hand]
+        return linear_path(run.start, run.goal, run.steps)[:-1] if run.steps > 1 else run.goal[None]
+    stage = ctx.stage_for_run(env, run.held, run.goal)
+    held_idx = [i for i in ctx.held_indices(run.held) if not ctx.keypoints[i].on_hand]
     t0 = time.perf_counter()
     res = plan_replannable(
-        env, start, goal, stage.paths if stage else (), ctx.world_keypoints(env), held_idx,
-        [held] if held else [], gripper, ctx.planner.config, seed=seed,
+        env, run.start, run.goal, stage.paths if stage else (), ctx.world_keypoints(env), held_idx,
+        [run.held] if run.held else [], run.gripper, ctx.planner.config, seed=seed,
         ee_index=ctx.ee_index,
     )
     ctx.seconds += time.perf_counter() - t0
@@ -119,7 +128,7 @@ def plan_run(
     if not res.success:
         ctx.failures += 1
         ctx.reasons[res.reason] = ctx.reasons.get(res.reason, 0) + 1
-        return fallback
+        return run.fallback
     poses = np.asarray(res.poses)
     return poses[:-1] if len(poses) > 1 else poses
 
@@ -139,8 +148,6 @@ def _free_stages(stages: list[Stage]) -> list[Stage]:
 
 def _approach_cost(stage: Stage, ee: np.ndarray, keypoints: np.ndarray, ee_index: int | None) -> float | None:
     """Sub-goal cost with the end-effector at ``ee``; None when it does not depend on the end-effector."""
-    from ..constraints.errors import ConstraintError
-
     if not stage.subgoals:
         return None
     kp, moved = keypoints.copy(), keypoints.copy()
@@ -154,13 +161,7 @@ def _approach_cost(stage: Stage, ee: np.ndarray, keypoints: np.ndarray, ee_index
     return float(here) if abs(here - there) > 1e-6 else None
 
 
-def _rebuild(text, origin, keypoints, has_planner, planner_cfg) -> ReplanContext:
-    from ..constraints.program import parse_program
-
+def _rebuild(text, origin, keypoints, has_planner, planner_cfg) -> ReplanContext:  # noqa: ANN001
     program = parse_program(text, origin) if text is not None else None
-    planner = None
-    if has_planner:
-        from ..planning import PathPlanner
-
-        planner = PathPlanner(planner_cfg)
+    planner = PathPlanner(planner_cfg) if has_planner else None
     return ReplanContext(program, list(keypoints), planner)
