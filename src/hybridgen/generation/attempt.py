@@ -16,7 +16,7 @@ from .. import geometry as G
 from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
 from ..segmentation.boundaries import subtask_segments
-from ..sim.env import SimEnv
+from ..sim import Simulator
 from .replan import ReplanContext, RRun, plan_run
 from .config import ExecutionConfig, GenerationConfig
 from .selection import Poses, make_strategy, select
@@ -57,7 +57,7 @@ def _labels(src: SourceDemo) -> np.ndarray:
 
 
 def choose_segment(
-    env: SimEnv, sources: list[SourceDemo], segments: list[list[tuple[int, int]]], k: int, cfg: GenerationConfig,
+    env: Simulator, sources: list[SourceDemo], segments: list[list[tuple[int, int]]], k: int, cfg: GenerationConfig,
     rng: np.random.Generator, source: int | None = None,
 ) -> Segment:
     """Select a source for subtask ``k`` (or keep ``source``) and transform its segment to the scene now."""
@@ -79,7 +79,7 @@ def choose_segment(
     return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path)
 
 
-def _select(env: SimEnv, sources: list[SourceDemo], segments, k: int, cfg: GenerationConfig,
+def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: GenerationConfig,
             rng: np.random.Generator) -> int:
     """The configured strategy's pick among the sources the execution checks admit for subtask ``k``."""
     sub, held, ex = env.task.subtasks[k], env.task.held_in(k), cfg.execution
@@ -184,7 +184,7 @@ class Servo:
 class _Tracker:
     """Executes targets with MimicGen's action rule and logs labels beside the recorder."""
 
-    def __init__(self, env: SimEnv, rec: Recorder, noise: float, rng: np.random.Generator):
+    def __init__(self, env: Simulator, rec: Recorder, noise: float, rng: np.random.Generator):
         self.env, self.rec, self.noise, self.rng = env, rec, noise, rng
         self.labels: list[bytes] = []
 
@@ -215,7 +215,7 @@ class _Tracker:
 class _Executor:
     """Stitches, (re)plans and tracks the segments of one attempt, in order."""
 
-    env: SimEnv
+    env: Simulator
     cfg: GenerationConfig
     track: _Tracker
     ctx: ReplanContext | None
@@ -248,7 +248,7 @@ class _Executor:
 
 
 def run_attempt(
-    env: SimEnv, sources: list[SourceDemo], cfg: GenerationConfig, seed: int, cameras=(), ctx: ReplanContext | None = None,
+    env: Simulator, sources: list[SourceDemo], cfg: GenerationConfig, seed: int, cameras=(), ctx: ReplanContext | None = None,
 ) -> AttemptResult:
     """Reset to scene ``seed`` and generate one demo; success is the OR over all steps."""
     rng = np.random.default_rng(seed)
@@ -280,7 +280,7 @@ def run_attempt(
     return AttemptResult(rec.success_any, ep, inds, failed, len(ep), _reason(env, rec.success_any, failed), sub_steps)
 
 
-def _reason(env: SimEnv, ok: bool, failed: int | None) -> str:
+def _reason(env: Simulator, ok: bool, failed: int | None) -> str:
     if ok:
         return ""
     if failed is not None:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
 import time
 from collections import Counter, deque
+from concurrent.futures import ProcessPoolExecutor
 from typing import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -13,7 +15,7 @@ from pathlib import Path
 from .config import GenerationConfig
 from ..dataset.hdf5 import DatasetWriter, SourceDemo
 from ..errors import GenerationError, SimError
-from ..sim.env import SimEnv
+from ..sim import Simulator, make_env
 from .attempt import AttemptResult, attempt_seed, run_attempt
 
 
@@ -79,7 +81,7 @@ class _Outcome:
     planner: tuple[int, int, float]
 
 
-def _attempt(env: SimEnv, sources, cfg: GenerationConfig, index: int, cameras, ctx) -> _Outcome:
+def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras, ctx) -> _Outcome:
     """Attempt ``index`` with simulator-error retries (retries use neighbouring seeds)."""
     t0 = time.perf_counter()
     before = ctx.snapshot() if ctx is not None else (0, 0, 0.0)
@@ -99,8 +101,6 @@ _WORKER: dict = {}
 
 
 def _worker_init(task: str, sources, cfg: GenerationConfig, cameras, ctx) -> None:
-    from ..sim import make_env
-
     _WORKER.update(env=make_env(task), sources=sources, cfg=cfg, cameras=cameras, ctx=ctx)
 
 
@@ -116,9 +116,6 @@ def _outcomes(env, sources, cfg, start: int, cameras, ctx, workers: int) -> Iter
         while True:
             yield _attempt(env, sources, cfg, i, cameras, ctx)
             i += 1
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     pool = ProcessPoolExecutor(workers, mp.get_context("spawn"), _worker_init, (env.task.name, sources, cfg, cameras, ctx))
     pending: deque = deque()
     nxt = start
@@ -135,7 +132,7 @@ def _outcomes(env, sources, cfg, start: int, cameras, ctx, workers: int) -> Iter
 
 
 def generate(
-    env: SimEnv,
+    env: Simulator,
     sources: list[SourceDemo],
     cfg: GenerationConfig,
     out: str | os.PathLike,
