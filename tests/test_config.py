@@ -6,7 +6,8 @@ import pytest
 
 from hybridgen.config import ExecutionConfig, GenerationConfig
 from hybridgen.errors import ConfigError
-from hybridgen.generation.pipeline import default_execution, hybrid_generation
+from hybridgen.config import RunConfig
+from hybridgen.generation.pipeline import hybrid_generation
 
 
 @pytest.mark.parametrize(
@@ -45,7 +46,9 @@ def test_defaults_are_mimicgen_and_hybridgen_changes_transform_selection_and_sou
         "object_centric", "nearest_object", False, ExecutionConfig())
     hyb = hybrid_generation(base, "random")
     assert hyb.transform == "grasp_relative" and hyb.selection == "random" and hyb.select_src_per_subtask
-    assert hyb.execution == default_execution("hybridgen") and hyb.task == "square_d1"
-    assert hybrid_generation(base, "grt", ExecutionConfig()).execution == ExecutionConfig()
-    assert default_execution("mimicgen") == ExecutionConfig.preset("paper")
+    assert hyb.execution == ExecutionConfig() and hyb.task == "square_d1"  # the paper's execution unless asked
+    enhanced = ExecutionConfig.preset("enhanced")
+    assert hybrid_generation(base, "grt", enhanced).execution == enhanced
+    # both methods of `hybridgen run` get the same execution by default: the papers' (nothing added)
+    assert RunConfig(method="hybridgen").execution == RunConfig(method="mimicgen").execution == ExecutionConfig()
     assert {f.name for f in fields(ExecutionConfig)} >= {"catch_up", "servo", "max_grasp_drift", "grt_place_weight"}

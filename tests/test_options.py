@@ -36,7 +36,7 @@ def test_unset_flags_keep_the_dataclass_defaults():
     args = _sub("generate").parse_args(["--source", "s.hdf5", "--out", "o.hdf5", "--task", "square_d1"])
     assert options.build(GenerationConfig, args) == GenerationConfig(task="square_d1")
     run = options.build(RunConfig, _sub("run").parse_args(["--out", "x"]))
-    assert run == RunConfig(out="x") and run.execution is None
+    assert run == RunConfig(out="x") and run.execution == ExecutionConfig()
 
 
 def test_flags_reach_their_fields_with_their_types():

@@ -15,11 +15,13 @@ from hybridgen.cli import main
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
-# sha256 of every demo's actions and states, rounded to 1e-7 (see _digest)
+# sha256 of every demo's actions and states, rounded to 1e-7 (see _digest). The architecture refactor
+# (issue 13) kept all four; stage 1 / stage 2 changed once, on purpose, when `hybridgen run`'s default
+# execution became the paper's for both methods (issue 14).
 GOLDEN = {
     "source": "fc08f7aaa312759b",
-    "stage1": "c28a4fb9a67fd7dd",
-    "stage2": "e3da9f07487cd476",
+    "stage1": "819344207137f550",
+    "stage2": "4eb5c0f40d96dfa8",
     "mimicgen": "327815c35eea9bc4",
 }
 

@@ -54,8 +54,8 @@ class RunConfig:
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
     workers: int = option(1, "attempt processes per stage")
-    execution: ExecutionConfig | None = field(default=None, metadata={
-        "help": "execution extras (default: the method's, see default_execution)", "modes": EXECUTION_MODES})
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig, metadata={
+        "help": "execution extras, the same for either method (default: paper, nothing added)", "modes": EXECUTION_MODES})
     planner: PlannerConfig = field(default_factory=PlannerConfig, metadata={"prefix": "planner_"})
 
     def __post_init__(self) -> None:
@@ -69,14 +69,6 @@ class RunConfig:
             raise ConfigError(f"vlm={self.vlm!r}: expected one of {BACKENDS}")
         if self.workers < 1:
             raise ConfigError(f"workers={self.workers}: expected >= 1")
-
-
-def default_execution(method: str) -> ExecutionConfig:
-    """The execution a method gets when ``--execution`` is not given.
-
-    HybridGen: the enhanced set its two stages were tuned with; MimicGen: its published open loop.
-    """
-    return ExecutionConfig.preset("enhanced" if method == "hybridgen" else "paper")
 
 
 def _collect_sources(cfg: RunConfig, path: Path) -> None:
@@ -156,7 +148,7 @@ def hybrid_planner(cfg: PlannerConfig | None = None) -> PathPlanner:
 def hybrid_generation(base: GenerationConfig, selection: str = "grt",
                       execution: ExecutionConfig | None = None) -> GenerationConfig:
     """HybridGen's generator on top of ``base``: Eq. 4 transforms and a source per subtask."""
-    ex = execution if execution is not None else default_execution("hybridgen")
+    ex = execution if execution is not None else base.execution
     return replace(base, transform="grasp_relative", selection=selection, select_src_per_subtask=True, execution=ex)
 
 
@@ -165,7 +157,7 @@ def run_pipeline(cfg: RunConfig) -> dict:
     run_dir = Path(cfg.out)
     run_dir.mkdir(parents=True, exist_ok=True)
     src = prepare_sources(cfg, run_dir)
-    ex = cfg.execution if cfg.execution is not None else default_execution(cfg.method)
+    ex = cfg.execution
     base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=ex)
     summary: dict = {"config": asdict(cfg), "execution": asdict(ex), "source": str(src)}
     if cfg.method == "mimicgen":
