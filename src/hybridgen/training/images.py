@@ -27,6 +27,12 @@ def image_key(camera: str) -> str:
     return f"{camera}_image"
 
 
+def camera_obs(size: int = 84) -> tuple[tuple[str, int, int], ...]:
+    """The ``cameras=`` argument of ``collect`` / ``generate`` that records the same keys while
+    generating (the recorder renders with the same ``SimEnv.render``), for a ``--camera-obs`` flag."""
+    return tuple((c, size, size) for c in CAMERAS)
+
+
 @dataclass
 class AddImagesResult:
     file: str
