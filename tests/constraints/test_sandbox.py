@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from hybridgen.constraints import ConstraintCallError, ConstraintRuleError, ConstraintTimeout, parse_program
+from hybridgen.constraints.analysis import analyze
+from hybridgen.constraints.sandbox import SandboxModule
 from hybridgen.errors import ConstraintError
 
 HEADER = "num_stages = 1\ngrasp_keypoints = [-1]\nrelease_keypoints = [-1]\n"
@@ -116,9 +118,12 @@ RUNTIME_ATTACKS = [
     ("memory", "x = np.ones(10**6)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x.tolist()]\nreturn 0"),
     ("memory", "x = np.ones(10**6)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x.copy()]\nreturn 0"),
     ("memory", "x = np.ones(10)\nacc = []\nfor i in range(10**6):\n    acc = acc + [x[[0] * 10**5]]\nreturn 0"),
-    ("runtime", "return keypoints[100]"),
     ("runtime", "return 1 / 0"),
     ("return-type", "return keypoints"),
+]
+# fine with as many keypoints as the program uses (the sample calls have them), refused with fewer
+FEW_KEYPOINT_ATTACKS = [
+    ("runtime", "return keypoints[100][0]"),
     ("helper", "return get_grasping_cost_by_keypoint_idx(99)"),
 ]
 
@@ -143,21 +148,49 @@ def test_at_least_30_static_attacks_rejected_with_rule(canary: Path) -> None:
     assert set(sys.modules) == before
 
 
+def local(text: str):
+    """The interpreter-level layer alone: the program's functions compiled in this process."""
+    spec, funcs = analyze(text)
+    return SandboxModule(funcs, "<test>")
+
+
 @pytest.mark.parametrize("rule,body", RUNTIME_ATTACKS)
-def test_runtime_attacks_stopped_quickly(rule: str, body: str, canary: Path) -> None:
+def test_runtime_attacks_rejected_by_the_sample_calls(rule: str, body: str, canary: Path) -> None:
+    """Every program is sample-called when loaded (in the sandbox process): the attack never loads."""
     before = set(sys.modules)
-    prog = parse_program(program(body))
     t0 = time.perf_counter()
     with pytest.raises(ConstraintCallError) as info:
-        prog.constraints[0](np.zeros(3), np.zeros((4, 3)), time_limit=0.3)
+        parse_program(program(body), time_limit=0.3)
     elapsed = time.perf_counter() - t0
     # a resource guard and the clock race: on a loaded machine the time limit may stop it first
     allowed = {rule, "timeout"} if rule in ("memory", "size") else {rule}
     assert info.value.rule in allowed, str(info.value)
     assert info.value.function == "stage1_subgoal_constraint1"
-    assert elapsed < 2.0, f"{body!r} took {elapsed:.2f}s"
+    assert info.value.line is not None, str(info.value)
+    assert elapsed < 3.0, f"{body!r} took {elapsed:.2f}s"
     assert not canary.exists()
     assert set(sys.modules) == before
+
+
+@pytest.mark.parametrize("rule,body", FEW_KEYPOINT_ATTACKS)
+def test_calls_with_fewer_keypoints_than_used_are_typed_errors(rule: str, body: str) -> None:
+    prog = parse_program(program(body))
+    assert prog.max_keypoint_index == (100 if "100" in body else 99)
+    with pytest.raises(ConstraintCallError) as info:
+        prog.constraints[0](np.zeros(3), np.zeros((4, 3)))
+    assert info.value.rule == rule and info.value.line == 5, str(info.value)
+
+
+@pytest.mark.parametrize("rule,body", RUNTIME_ATTACKS + FEW_KEYPOINT_ATTACKS)
+def test_runtime_attacks_stopped_by_the_interpreter_guards_alone(rule: str, body: str) -> None:
+    """Defence in depth: the same attacks, run in this process with no OS limit, are still stopped."""
+    m = local(program(body))
+    t0 = time.perf_counter()
+    with pytest.raises(ConstraintCallError) as info:
+        m.call("stage1_subgoal_constraint1", np.zeros(3), np.zeros((4, 3)), time_limit=0.3, max_bytes=64 * 2**20)
+    allowed = {rule, "timeout"} if rule in ("memory", "size") else {rule}
+    assert info.value.rule in allowed, str(info.value)
+    assert time.perf_counter() - t0 < 2.0
 
 
 def test_memory_bombs_do_not_grow_the_process() -> None:
@@ -166,9 +199,10 @@ def test_memory_bombs_do_not_grow_the_process() -> None:
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     for rule, body in RUNTIME_ATTACKS:
         if rule == "memory":
-            c = parse_program(program(body)).constraints[0]
+            m = local(program(body))
             with pytest.raises(ConstraintCallError) as info:
-                c.module.call(c.name, np.zeros(3), np.zeros((4, 3)), time_limit=20.0, max_bytes=32 * 2**20)
+                m.call("stage1_subgoal_constraint1", np.zeros(3), np.zeros((4, 3)), time_limit=20.0,
+                       max_bytes=32 * 2**20)
             assert info.value.rule == "memory", str(info.value)
     grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
     assert grown_mib < 200, f"peak memory grew by {grown_mib:.0f} MiB"
@@ -190,22 +224,25 @@ def test_runtime_error_reports_line() -> None:
     assert info.value.line == 6 and "IndexError" in str(info.value)
 
 
+LATE_BOMB = ("x = 0\nif keypoints[0][0] > 5:\n    for i in range(10**6):\n        for j in range(10**6):\n"
+             "            x = x + 1\nreturn x")  # the sample keypoints lie in a table-top box: it passes the check
+
+
 def test_timeout_is_typed_and_fast() -> None:
-    prog = parse_program(program("x = 0\nfor i in range(10**6):\n    for j in range(10**6):\n        x = x + 1\n"
-                                 "return x"))
+    prog = parse_program(program(LATE_BOMB))
     t0 = time.perf_counter()
     with pytest.raises(ConstraintTimeout):
-        prog.constraints[0](np.zeros(3), np.zeros((1, 3)), time_limit=0.2)
+        prog.constraints[0](np.zeros(3), np.full((1, 3), 10.0), time_limit=0.2)
     assert time.perf_counter() - t0 < 1.0
 
 
 def test_time_limit_works_off_the_main_thread() -> None:
-    prog = parse_program(program("x = 0\nfor i in range(10**6):\n    for j in range(10**6):\n        x = i\nreturn x"))
+    prog = parse_program(program(LATE_BOMB))
     result: list[BaseException | None] = [None]
 
     def worker() -> None:
         try:
-            prog.constraints[0](np.zeros(3), np.zeros((1, 3)), time_limit=0.2)
+            prog.constraints[0](np.zeros(3), np.full((1, 3), 10.0), time_limit=0.2)
         except ConstraintError as exc:
             result[0] = exc
 

@@ -1,11 +1,11 @@
-"""Constraint programs in ReKep's format, checked with ``ast`` and run in a sandbox."""
+"""Constraint programs in ReKep's format, checked with ``ast`` and run in a sandbox process."""
 
 from .bundled import available_families, bundled_program_text, family_of
-from .errors import ConstraintCallError, ConstraintRuleError, ConstraintTimeout
+from .errors import ConstraintCallError, ConstraintQuarantined, ConstraintRuleError, ConstraintTimeout
 from .program import Constraint, ConstraintProgram, Stage, extract_code, load_program, parse_program
 
 __all__ = [
-    "Constraint", "ConstraintCallError", "ConstraintProgram", "ConstraintRuleError", "ConstraintTimeout", "Stage",
-    "available_families", "bundled_program_text", "extract_code", "family_of",
-    "load_program", "parse_program",
+    "Constraint", "ConstraintCallError", "ConstraintProgram", "ConstraintQuarantined", "ConstraintRuleError",
+    "ConstraintTimeout", "Stage", "available_families", "bundled_program_text", "family_of",
+    "extract_code", "load_program", "parse_program",
 ]

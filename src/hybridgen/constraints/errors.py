@@ -31,3 +31,7 @@ class ConstraintCallError(ConstraintError):
 
 class ConstraintTimeout(ConstraintCallError):
     """A constraint function ran past its time or step budget and was stopped."""
+
+
+class ConstraintQuarantined(ConstraintCallError):
+    """The program failed too often (killed, or over a limit) and is refused without running."""

@@ -3,27 +3,32 @@
 The ReKep format the HybridGen prompt asks for is a Python module: ``num_stages``,
 ``grasp_keypoints``, ``release_keypoints`` and functions
 ``stage{i}_{subgoal|path}_constraint{j}(end_effector, keypoints)`` returning a cost that is
-satisfied when <= 0. The module is never executed: assignments are read as literals, the
-functions go through the sandbox, and the result is validated for consistency so the
-planner can rely on its shape.
+satisfied when <= 0.
+
+:func:`parse_program` is the one way in, whatever the program's origin (a model answer, a
+cache entry, an HDF5 attribute, a user's file, a pickled context): the text is checked,
+compiled and sample-called inside a sandbox process (``isolation.py``) and the functions
+stay there; the calling process never parses or runs the program's code. ``origin`` is a
+label for messages only: it never changes what is checked or how.
 """
 
 from __future__ import annotations
 
-import ast
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
+from . import guards as G
+from . import isolation
+from .analysis import MAX_STAGES, VARIABLES, ProgramSpec  # noqa: F401 - re-exported
 from .errors import ConstraintRuleError
-from .sandbox import ARGS, DEFAULT_TIME_LIMIT, HELPER, SandboxModule, parse_source
+from .sandbox import DEFAULT_TIME_LIMIT, FUNC_RE
 
-FUNC_RE = re.compile(r"^stage(\d+)_(subgoal|path)_constraint(\d+)$")
-VARIABLES = ("num_stages", "grasp_keypoints", "release_keypoints")
-MAX_STAGES = 32
+MAX_ANSWER_CHARS = 1_000_000  # a model answer / file, fences and prose included
+MAX_ORIGIN_CHARS = 200
 
 
 @dataclass(frozen=True)
@@ -36,12 +41,19 @@ class Constraint:
     index: int
     line: int
     doc: str
-    module: SandboxModule = field(repr=False, compare=False)
+    module: isolation.WorkerModule = field(repr=False, compare=False)
 
     def __call__(self, end_effector: np.ndarray, keypoints: np.ndarray, *,
                  grasp_cost: Callable[[int], float] | None = None, time_limit: float | None = None) -> float:
         limit = DEFAULT_TIME_LIMIT if time_limit is None else time_limit
         return self.module.call(self.name, end_effector, keypoints, grasp_cost=grasp_cost, time_limit=limit)
+
+    def evaluate(self, end_effectors: np.ndarray, keypoints: np.ndarray, *,
+                 grasp_cost: Callable[[int], float] | None = None, time_limit: float | None = None) -> np.ndarray:
+        """(n,) costs at n configurations in one round trip (``keypoints`` (n, K, 3) or (K, 3))."""
+        limit = DEFAULT_TIME_LIMIT if time_limit is None else time_limit
+        return self.module.evaluate([self.name], end_effectors, keypoints, grasp_cost=grasp_cost,
+                                    time_limit=limit)[:, 0]
 
 
 @dataclass(frozen=True)
@@ -61,19 +73,46 @@ class Stage:
 
 @dataclass(frozen=True)
 class ConstraintProgram:
-    """A program that passed the sandbox and the consistency rules."""
+    """A program that passed the sandbox, the consistency rules and the sample calls."""
 
     num_stages: int
     stages: tuple[Stage, ...]
     grasp_keypoints: tuple[int, ...]
     release_keypoints: tuple[int, ...]
-    max_keypoint_index: int  # largest keypoint index the program refers to (-1: none)
+    max_keypoint_index: int  # largest keypoint index the program refers to (-1: none), loops included
     source_text: str = field(repr=False)
     origin: str = "<program>"
+    sample_report: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __reduce__(self):
+        """Pickled as its text: the receiving process checks it again (its own sandbox process)."""
+        return (parse_program, (self.source_text, self.origin))
 
     @property
     def constraints(self) -> tuple[Constraint, ...]:
         return tuple(c for s in self.stages for c in s.subgoals + s.paths)
+
+    @property
+    def module(self) -> isolation.WorkerModule | None:
+        cs = self.constraints
+        return cs[0].module if cs else None
+
+    @property
+    def sample_costs(self) -> dict[str, float]:
+        """Each function's cost at the first sample call (keypoint sample 1, grasp helper 0)."""
+        return dict(self.sample_report.get("costs", {}))
+
+    @property
+    def quarantined(self) -> str | None:
+        """Why the program is refused from now on (None: it is not)."""
+        m = self.module
+        return m.quarantined if m is not None else None
+
+    def quarantine(self, reason: str) -> None:
+        """Refuse every later call of every function (e.g. after its first failure in a run)."""
+        m = self.module
+        if m is not None:
+            m.quarantine(reason)
 
     def check_keypoints(self, num_keypoints: int) -> None:
         """Raise when the program refers to a keypoint index the scene does not have."""
@@ -84,9 +123,29 @@ class ConstraintProgram:
     def call_all(self, end_effector: np.ndarray, keypoints: np.ndarray, *,
                  grasp_cost: Callable[[int], float] | None = None,
                  time_limit: float | None = None) -> dict[str, float]:
-        """Every constraint's cost at one configuration (each call under the time limit)."""
-        return {c.name: c(end_effector, keypoints, grasp_cost=grasp_cost, time_limit=time_limit)
-                for c in self.constraints}
+        """Every constraint's cost at one configuration (one round trip; each call under the time limit)."""
+        cs = self.constraints
+        if not cs:
+            return {}
+        limit = DEFAULT_TIME_LIMIT if time_limit is None else time_limit
+        values = cs[0].module.evaluate([c.name for c in cs], np.asarray(end_effector, dtype=float).reshape(1, 3),
+                                       np.asarray(keypoints, dtype=float).reshape(1, -1, 3), grasp_cost=grasp_cost,
+                                       time_limit=limit)
+        return {c.name: float(v) for c, v in zip(cs, values[0])}
+
+    def evaluate(self, constraints: Sequence[Constraint | str], end_effectors: np.ndarray, keypoints: np.ndarray, *,
+                 grasp_cost: Callable[[int], float] | None = None, time_limit: float | None = None) -> np.ndarray:
+        """(n, m) costs of ``constraints`` at n configurations, in one round trip to the sandbox process.
+
+        The batched form of ``[[c(ee[i], kp[i]) for c in constraints] for i in range(n)]``
+        (a planner's whole candidate path at once); ``keypoints`` (n, K, 3) or (K, 3).
+        """
+        names = [c if isinstance(c, str) else c.name for c in constraints]
+        m = self.module
+        if m is None or not names:
+            return np.zeros((len(np.asarray(end_effectors).reshape(-1, 3)), len(names)))
+        limit = DEFAULT_TIME_LIMIT if time_limit is None else time_limit
+        return m.evaluate(names, end_effectors, keypoints, grasp_cost=grasp_cost, time_limit=limit)
 
     def describe(self) -> str:
         """Multi-line human-readable summary of the stages."""
@@ -100,7 +159,8 @@ class ConstraintProgram:
                 tags.append(f"release keypoint {s.release_keypoint} at end")
             lines.append(f"  stage {s.index}" + (f" [{', '.join(tags)}]" if tags else ""))
             for c in s.subgoals + s.paths:
-                lines.append(f"    {c.kind:<7} {c.name}: {c.doc or '(no docstring)'}")
+                doc = " ".join((c.doc or "(no docstring)").split())
+                lines.append(f"    {c.kind:<7} {c.name}: {doc}")
         return "\n".join(lines)
 
 
@@ -112,141 +172,72 @@ def extract_code(text: str) -> str:
     return text
 
 
-def _literal(node: ast.Assign, name: str, source: str) -> object:
-    try:
-        return ast.literal_eval(node.value)
-    except (ValueError, TypeError, SyntaxError, RecursionError):
-        raise ConstraintRuleError("literal", f"{name} must be a literal int / list of ints", node.lineno,
-                                  None, source) from None
+def clean_origin(origin: object) -> str:
+    """An origin label safe to print (it may come from a file an attacker wrote): printable, short."""
+    text = G.printable(str(origin), MAX_ORIGIN_CHARS).replace("\n", " ")
+    return text or "<program>"
 
 
-def _int_list(value: object, name: str, n: int, line: int, source: str) -> tuple[int, ...]:
-    ok = isinstance(value, (list, tuple)) and all(type(v) is int and v >= -1 for v in value)
-    if not ok:
-        raise ConstraintRuleError("list-type", f"{name} must be a list of ints >= -1, got {value!r}", line,
-                                  None, source)
-    if len(value) != n:
-        raise ConstraintRuleError("list-length", f"{name} has {len(value)} entries but num_stages = {n}", line,
-                                  None, source)
-    return tuple(value)
-
-
-def _split_module(tree: ast.Module, source: str) -> tuple[dict[str, ast.Assign], list[ast.FunctionDef]]:
-    """Sort module statements into the three variables and the constraint functions."""
-    assigns: dict[str, ast.Assign] = {}
-    funcs: dict[str, ast.FunctionDef] = {}
-    for node in tree.body:
-        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
-            continue
-        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name):
-            name = node.targets[0].id
-            if name not in VARIABLES:
-                raise ConstraintRuleError("module-statement", f"only {VARIABLES} may be assigned at module level, "
-                                          f"not {name!r}", node.lineno, None, source)
-            if name in assigns:
-                raise ConstraintRuleError("duplicate", f"{name} is assigned twice", node.lineno, None, source)
-            assigns[name] = node
-        elif isinstance(node, ast.FunctionDef):
-            if not FUNC_RE.match(node.name):
-                raise ConstraintRuleError("function-name", f"function {node.name!r} does not match "
-                                          "stage{i}_{subgoal|path}_constraint{j}", node.lineno, node.name, source)
-            if node.name in funcs:
-                raise ConstraintRuleError("duplicate", f"{node.name} is defined twice", node.lineno, node.name, source)
-            funcs[node.name] = node
-        else:
-            raise ConstraintRuleError("module-statement", f"{type(node).__name__} is not allowed at module level "
-                                      "(only the three variables, constraint functions and strings)",
-                                      node.lineno, None, source)
-    for name in VARIABLES:
-        if name not in assigns:
-            raise ConstraintRuleError("missing", f"the program does not define {name}", None, None, source)
-    return assigns, list(funcs.values())
-
-
-def _check_grasp_release(grasp: tuple[int, ...], release: tuple[int, ...], line: int, source: str) -> None:
-    """A keypoint is released only after it was grasped; one object is held at a time."""
-    held: int | None = None
-    for i, (g, r) in enumerate(zip(grasp, release), start=1):
-        if g >= 0:
-            if held is not None:
-                raise ConstraintRuleError("one-object", f"stage {i} grasps keypoint {g} while keypoint {held} is "
-                                          "still held", line, None, source)
-            held = g
-        if r >= 0:
-            if held != r:
-                raise ConstraintRuleError("release-order", f"stage {i} releases keypoint {r}, which is not held "
-                                          "(a release must follow its grasp)", line, None, source)
-            if g == r:
-                raise ConstraintRuleError("release-order", f"stage {i} grasps and releases keypoint {r} in the "
-                                          "same stage", line, None, source)
-            held = None
-
-
-def _max_keypoint(funcs: list[ast.FunctionDef], grasp: tuple[int, ...], release: tuple[int, ...]) -> int:
-    """Largest constant keypoint index in ``keypoints[i]``, helper calls and the lists."""
-    best = max([-1, *grasp, *release])
-    for fn in funcs:
-        for node in ast.walk(fn):
-            if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and node.value.id == ARGS[1]:
-                for c in ast.walk(node.slice):
-                    if isinstance(c, ast.Constant) and type(c.value) is int:
-                        best = max(best, c.value)
-            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == HELPER:
-                for a in node.args:
-                    if isinstance(a, ast.Constant) and type(a.value) is int:
-                        best = max(best, a.value)
-    return best
-
-
-def _build_stages(funcs: list[ast.FunctionDef], module: SandboxModule, grasp: tuple[int, ...],
-                  release: tuple[int, ...], source: str) -> tuple[Stage, ...]:
-    n = len(grasp)
+def _build_stages(spec: ProgramSpec, module: isolation.WorkerModule) -> tuple[Stage, ...]:
     buckets: dict[tuple[int, str], list[Constraint]] = {}
-    for fn in funcs:
-        m = FUNC_RE.match(fn.name)
-        stage, kind, j = int(m.group(1)), m.group(2), int(m.group(3))
-        if not 1 <= stage <= n:
-            raise ConstraintRuleError("stage-range", f"stage {stage} is outside 1..num_stages={n}", fn.lineno,
-                                      fn.name, source)
-        c = Constraint(fn.name, stage, kind, j, fn.lineno, ast.get_docstring(fn) or "", module)
-        buckets.setdefault((stage, kind), []).append(c)
+    for f in spec.functions:
+        c = Constraint(f.name, f.stage, f.kind, f.index, f.line, f.doc, module)
+        buckets.setdefault((f.stage, f.kind), []).append(c)
     stages = []
-    for i in range(1, n + 1):
+    for i in range(1, spec.num_stages + 1):
         subs = tuple(sorted(buckets.get((i, "subgoal"), []), key=lambda c: c.index))
         paths = tuple(sorted(buckets.get((i, "path"), []), key=lambda c: c.index))
-        if grasp[i - 1] >= 0 and len(subs) != 1:
-            raise ConstraintRuleError("grasp-subgoal", f"grasp stage {i} must have exactly one sub-goal "
-                                      f"constraint, found {len(subs)}", subs[1].line if len(subs) > 1 else None,
-                                      subs[1].name if len(subs) > 1 else None, source)
-        stages.append(Stage(i, subs, paths, grasp[i - 1], release[i - 1]))
+        if spec.grasp_keypoints[i - 1] >= 0 and len(subs) != 1:  # the sandbox checked it; keep the invariant
+            raise ConstraintRuleError("grasp-subgoal", f"grasp stage {i} must have exactly one sub-goal constraint",
+                                      None, None, module.source)
+        stages.append(Stage(i, subs, paths, spec.grasp_keypoints[i - 1], spec.release_keypoints[i - 1]))
     return tuple(stages)
 
 
-def parse_program(text: str, origin: str = "<program>") -> ConstraintProgram:
-    """Check and compile program text (a model answer with fences is accepted)."""
+def parse_program(text: str, origin: str = "<program>", *, num_keypoints: int | None = None,
+                  time_limit: float | None = None) -> ConstraintProgram:
+    """Check, compile and sample-call program text (a model answer with fences is accepted).
+
+    The single load path for every origin. Raises ConstraintRuleError (a rule broken),
+    ConstraintCallError / ConstraintTimeout (a sample call failed or hit a limit); all are
+    ``hybridgen.errors.ConstraintError``. ``num_keypoints``: the scene's keypoint count
+    (the sample keypoints have that many and the program may not use more); default: as
+    many as the program uses. ``time_limit``: seconds per sample call (default 1 s).
+    """
+    origin = clean_origin(origin)
+    if not isinstance(text, str):
+        raise ConstraintRuleError("type", f"program text must be a string, not {type(text).__name__}", None, None,
+                                  origin)
+    if len(text) > MAX_ANSWER_CHARS:
+        raise ConstraintRuleError("size", f"answer has {len(text)} characters (limit {MAX_ANSWER_CHARS})", None, None,
+                                  origin)
     code = extract_code(text)
-    tree = parse_source(code, origin)
-    assigns, funcs = _split_module(tree, origin)
-    num = _literal(assigns["num_stages"], "num_stages", origin)
-    line = assigns["num_stages"].lineno
-    if type(num) is not int or not 1 <= num <= MAX_STAGES:
-        raise ConstraintRuleError("num-stages", f"num_stages must be an int in 1..{MAX_STAGES}, got {num!r}",
-                                  line, None, origin)
-    grasp = _int_list(_literal(assigns["grasp_keypoints"], "grasp_keypoints", origin), "grasp_keypoints", num,
-                      assigns["grasp_keypoints"].lineno, origin)
-    release = _int_list(_literal(assigns["release_keypoints"], "release_keypoints", origin), "release_keypoints",
-                        num, assigns["release_keypoints"].lineno, origin)
-    _check_grasp_release(grasp, release, assigns["release_keypoints"].lineno, origin)
-    module = SandboxModule(funcs, origin)
-    stages = _build_stages(funcs, module, grasp, release, origin)
-    return ConstraintProgram(num, stages, grasp, release, _max_keypoint(funcs, grasp, release), code, origin)
+    limit = DEFAULT_TIME_LIMIT if time_limit is None else float(time_limit)
+    spec, module, report = isolation.load(code, origin, num_keypoints=num_keypoints, time_limit=limit)
+    stages = _build_stages(spec, module)
+    return ConstraintProgram(spec.num_stages, stages, spec.grasp_keypoints, spec.release_keypoints,
+                             spec.max_keypoint_index, code, origin, report)
 
 
-def load_program(path: str | Path) -> ConstraintProgram:
-    """Parse a program file (``.py`` or a saved model answer)."""
+def load_program(path: str | Path, *, num_keypoints: int | None = None,
+                 time_limit: float | None = None) -> ConstraintProgram:
+    """Parse a program file (``.py`` or a saved model answer); the same checks as any program."""
     p = Path(path)
     try:
-        text = p.read_text()
+        with open(p, "rb") as f:
+            raw = f.read(4 * MAX_ANSWER_CHARS + 1)
     except OSError as exc:
-        raise ConstraintRuleError("file", f"cannot read {p}: {exc.strerror}", None, None, str(p)) from None
-    return parse_program(text, origin=str(p))
+        raise ConstraintRuleError("file", f"cannot read {p}: {exc.strerror}", None, None, clean_origin(p)) from None
+    if len(raw) > 4 * MAX_ANSWER_CHARS:
+        raise ConstraintRuleError("size", f"{p} is larger than {4 * MAX_ANSWER_CHARS} bytes", None, None,
+                                  clean_origin(p))
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConstraintRuleError("file", f"{p} is not UTF-8 text (byte {exc.start})", None, None,
+                                  clean_origin(p)) from None
+    return parse_program(text, origin=str(p), num_keypoints=num_keypoints, time_limit=time_limit)
+
+
+__all__ = ["Constraint", "ConstraintProgram", "Stage", "extract_code", "load_program", "parse_program",
+           "FUNC_RE", "MAX_STAGES", "VARIABLES", "clean_origin"]

@@ -1,19 +1,30 @@
-"""Check, compile and run constraint code a VLM wrote, without trusting it.
+"""Check, compile and run constraint code a VLM wrote, without trusting it (interpreter level).
 
 ReKep runs model output with ``exec`` after a substring check; here the code is parsed
 with ``ast`` and only a small whitelisted language survives: arithmetic, calls to
 allow-listed numpy functions and math builtins, locals, loops and comprehensions. Every
-operator, comparison and subscript is rewritten into a size guard (``guards.py``) and
-every loop iteration ticks a per-call step/time budget (works on any thread; C-level work
-is bounded by the size guards) and every array or sequence built is charged to a per-call
-memory budget, so a loop cannot pile up gigabytes inside its time limit. Rejections name the function, line and rule broken.
+operator, comparison, subscript and ``return`` is rewritten into a guard (``guards.py``);
+every loop iteration ticks a per-call step/time budget and every guard checks the call's
+deadline, so straight-line code is bounded too; every array or sequence built is charged
+to a per-call memory budget. Rejections name the function, line and rule broken.
+
+Name resolution follows Python's scopes: a name bound only inside a comprehension is not
+a local of the function (it would resolve as a global at run time), and no function may
+name another program function (or itself): the compiled functions are also removed from
+the namespace they run in, so there is no recursion.
+
+This module is the interpreter-level layer. ``parse_program`` runs it inside a separate
+process under OS limits (``isolation.py``); ``SandboxModule`` used directly runs the code
+in the calling process (benchmarks and the worker itself).
 """
 
 from __future__ import annotations
 
 import ast
+import copy
+import math
+import re
 import threading
-import time
 from typing import Any, Callable
 
 import numpy as np
@@ -24,8 +35,11 @@ from .errors import ConstraintCallError, ConstraintRuleError, ConstraintTimeout
 DEFAULT_TIME_LIMIT = 1.0  # seconds of wall clock per call
 DEFAULT_MAX_EVENTS = 1_000_000  # loop iterations per call
 MAX_SOURCE_CHARS = 200_000
+MAX_AST_DEPTH = 100  # nesting of statements and expressions in one program
 HELPER = "get_grasping_cost_by_keypoint_idx"
 ARGS = ("end_effector", "keypoints")
+FILENAME = "<hybridgen-constraint>"  # fixed: an origin never reaches compiled code or tracebacks
+FUNC_RE = re.compile(r"^stage(\d+)_(subgoal|path)_constraint(\d+)$")
 
 _STMTS = (ast.Assign, ast.AugAssign, ast.Return, ast.Expr, ast.For, ast.If, ast.Pass, ast.Break, ast.Continue)
 _EXPRS = (
@@ -43,6 +57,7 @@ _FORBIDDEN_HINT = {
     ast.FunctionDef: "nested functions are not allowed", ast.ClassDef: "classes are not allowed",
     ast.JoinedStr: "f-strings are not allowed", ast.NamedExpr: "':=' is not allowed",
     ast.Starred: "star-arguments are not allowed", ast.Yield: "'yield' is not allowed",
+    ast.YieldFrom: "'yield' is not allowed",
     ast.Delete: "'del' is not allowed", ast.Dict: "dict literals are not allowed",
     ast.Set: "set literals are not allowed", ast.DictComp: "dict comprehensions are not allowed",
     ast.SetComp: "set comprehensions are not allowed", ast.Assert: "'assert' is not allowed",
@@ -63,12 +78,40 @@ def _np_path(node: ast.Attribute) -> str | None:
     return None
 
 
+def check_depth(tree: ast.AST, source: str, limit: int = MAX_AST_DEPTH) -> None:
+    """Refuse nesting deeper than ``limit`` (iteratively: no recursion on untrusted depth)."""
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > limit:
+            raise ConstraintRuleError("depth", f"statements / expressions nested deeper than {limit} levels",
+                                      getattr(node, "lineno", None), None, source)
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+
+
+def _function_locals(fn: ast.FunctionDef) -> set[str]:
+    """Names the function body binds in its own scope (not inside comprehensions)."""
+    out: set[str] = set()
+    stack: list[ast.AST] = list(fn.body)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.ListComp, ast.GeneratorExp, ast.SetComp, ast.DictComp)):
+            # only the first iterator is evaluated in the function's scope
+            stack.append(node.generators[0].iter)
+            continue
+        if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            out.add(node.id)
+        stack.extend(ast.iter_child_nodes(node))
+    return out
+
+
 class _Checker(ast.NodeVisitor):
     """Walk one constraint function and raise on the first rule it breaks."""
 
-    def __init__(self, fn: ast.FunctionDef, source: str):
+    def __init__(self, fn: ast.FunctionDef, source: str, program_functions: frozenset[str] = frozenset()):
         self.fn, self.source = fn, source
-        self.locals = set(ARGS) | _assigned_names(fn)
+        self.program_functions = program_functions | {fn.name}
+        self.scopes: list[set[str]] = [set(ARGS) | _function_locals(fn)]
 
     def fail(self, node: ast.AST, rule: str, detail: str) -> None:
         raise ConstraintRuleError(rule, detail, getattr(node, "lineno", self.fn.lineno), self.fn.name, self.source)
@@ -79,18 +122,50 @@ class _Checker(ast.NodeVisitor):
             self.fail(node, "node-type", hint)
         super().generic_visit(node)
 
+    def _known(self, name: str) -> bool:
+        return any(name in s for s in self.scopes)
+
     def visit_Name(self, node: ast.Name) -> None:
         name = node.id
         if name.startswith("_"):
             self.fail(node, "underscore-name", f"name {name!r} starts with '_'")
+        if name in self.program_functions or FUNC_RE.match(name):
+            self.fail(node, "function-reference", f"{name!r} names a constraint function; functions may not "
+                      "refer to each other or to themselves")
         if isinstance(node.ctx, ast.Store):
             if name in RESERVED:
                 self.fail(node, "shadowing", f"assigning to {name!r} would shadow a provided name")
             return
         if name == "np":
             self.fail(node, "np-usage", "'np' may only be used as np.<allowed function>")
-        if name not in self.locals and name not in RESERVED:
+        if not self._known(name) and name not in RESERVED:
             self.fail(node, "unknown-name", f"name {name!r} is not an argument, a local, or an allowed builtin")
+
+    def _comprehension(self, node: ast.ListComp | ast.GeneratorExp) -> None:
+        gens = node.generators
+        self.visit(gens[0].iter)  # evaluated in the enclosing scope
+        scope: set[str] = set()
+        self.scopes.append(scope)
+        try:
+            for i, g in enumerate(gens):
+                if g.is_async:
+                    self.fail(node, "node-type", "async code is not allowed")
+                if i:
+                    self.visit(g.iter)
+                for t in ast.walk(g.target):
+                    if isinstance(t, ast.Name):
+                        scope.add(t.id)
+                    elif not isinstance(t, (ast.Tuple, ast.List, ast.Store, ast.Load)):
+                        self.fail(t, "assign-target", "comprehension targets must be names")
+                self.visit(g.target)
+                for cond in g.ifs:
+                    self.visit(cond)
+            self.visit(node.elt)
+        finally:
+            self.scopes.pop()
+
+    visit_ListComp = _comprehension
+    visit_GeneratorExp = _comprehension
 
     def visit_Attribute(self, node: ast.Attribute) -> None:
         if node.attr.startswith("_"):
@@ -111,6 +186,9 @@ class _Checker(ast.NodeVisitor):
             self.fail(node, "string", "string constants are allowed only as docstrings or keyword values")
         if not isinstance(node.value, (int, float, complex, bool, type(None))):
             self.fail(node, "constant", f"constant {node.value!r} is not allowed")
+        if type(node.value) is int and node.value.bit_length() > G.MAX_INT_BITS:
+            self.fail(node, "constant", f"integer literal of {node.value.bit_length()} bits "
+                      f"(limit {G.MAX_INT_BITS})")
 
     def visit_keyword(self, node: ast.keyword) -> None:
         if node.arg is None:
@@ -143,6 +221,10 @@ class _Checker(ast.NodeVisitor):
             self._check_target(t)
         self.generic_visit(node)
 
+    def visit_For(self, node: ast.For) -> None:
+        self._check_target(node.target)
+        self.generic_visit(node)
+
     def _check_target(self, t: ast.AST) -> None:
         if isinstance(t, (ast.Tuple, ast.List)):
             for e in t.elts:
@@ -161,15 +243,6 @@ class _Checker(ast.NodeVisitor):
         self.fail(node, "call", "only allowed functions, np.<function> and methods may be called")
 
 
-def _assigned_names(fn: ast.FunctionDef) -> set[str]:
-    """Names the function binds (assignment, loop and comprehension targets)."""
-    out: set[str] = set()
-    for node in ast.walk(fn):
-        if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
-            out.add(node.id)
-    return out
-
-
 def check_signature(fn: ast.FunctionDef, source: str) -> None:
     """Exactly ``(end_effector, keypoints)``: no defaults, annotations, decorators or varargs."""
     a = fn.args
@@ -183,18 +256,25 @@ def check_signature(fn: ast.FunctionDef, source: str) -> None:
                                   fn.lineno, fn.name, source)
     if fn.decorator_list:
         raise ConstraintRuleError("decorator", "decorators are not allowed", fn.lineno, fn.name, source)
+    if not fn.body:
+        raise ConstraintRuleError("signature", "empty function", fn.lineno, fn.name, source)
 
 
-def check_function(fn: ast.FunctionDef, source: str) -> None:
+def check_function(fn: ast.FunctionDef, source: str, program_functions: frozenset[str] = frozenset()) -> None:
     """Raise ConstraintRuleError for the first whitelist rule ``fn`` breaks."""
+    check_depth(fn, source)
     check_signature(fn, source)
-    checker = _Checker(fn, source)
-    for stmt in fn.body:
-        checker.visit(stmt)
+    checker = _Checker(fn, source, program_functions)
+    try:
+        for stmt in fn.body:
+            checker.visit(stmt)
+    except RecursionError:
+        raise ConstraintRuleError("depth", "the function is nested too deeply to check", fn.lineno, fn.name,
+                                  source) from None
 
 
 class _Rewriter(ast.NodeTransformer):
-    """Route operators, comparisons and subscripts through the runtime guards."""
+    """Route operators, comparisons, subscripts and returns through the runtime guards."""
 
     @staticmethod
     def _call(name: str, node: ast.AST, *args: ast.expr) -> ast.Call:
@@ -243,20 +323,68 @@ class _Rewriter(ast.NodeTransformer):
             return node
         return self._call("__hg_getitem", node, node.value, node.slice)
 
+    def visit_Return(self, node: ast.Return) -> ast.AST:
+        self.generic_visit(node)
+        value = node.value if node.value is not None else ast.copy_location(ast.Constant(None), node)
+        node.value = self._call("__hg_return", node, value)
+        return node
+
+
+def guarded_return(out: Any) -> float:
+    """The scalar cost a function returns, checked at its ``return`` line (so errors name it).
+
+    A number, a 0-d / one-element array; finite. Big ints (``10**400``), arrays, None,
+    generators and anything else become a 'return-type' rule error, never a raw
+    OverflowError / TypeError.
+    """
+    G.check_time()
+    t = type(out)
+    if t is float or t is np.float64:
+        value = float(out)
+    elif t is int or t is bool or isinstance(out, (np.integer, np.floating, np.bool_)):
+        try:
+            value = float(out)
+        except OverflowError:
+            raise G.GuardError("return-type", "returned an integer too large for a float") from None
+    elif t is np.ndarray:
+        if out.size != 1 or out.dtype.kind not in "biuf":
+            raise G.GuardError("return-type", f"returned an array of shape {out.shape} and dtype {out.dtype}, "
+                               "expected a scalar cost")
+        value = float(out.reshape(()))
+    elif t is list or t is tuple:
+        raise G.GuardError("return-type", f"returned a {t.__name__}, expected a scalar cost")
+    else:
+        raise G.GuardError("return-type", f"returned {t.__name__}, expected a number")
+    if not math.isfinite(value):
+        raise G.GuardError("return-type", f"returned {value}, expected a finite cost")
+    return value
+
 
 class _GraspContext(threading.local):
-    """Per-thread grasp-cost callback the helper function delegates to during a call."""
+    """Per-thread grasp costs the helper function answers from during a call.
+
+    ``table``: a float array (index -> cost; NaN: unavailable), or ``fn``: a callable.
+    Neither: every cost is 0 (the sample calls of ``check``).
+    """
 
     fn: Callable[[int], float] | None = None
+    table: np.ndarray | None = None
     num_keypoints: int = 0
 
 
 def _make_helper(ctx: _GraspContext) -> Callable[[int], float]:
     def get_grasping_cost_by_keypoint_idx(i: int) -> float:
+        G.check_time()
         if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
-            raise G.GuardError("helper", f"{HELPER}({i!r}): expected an integer keypoint index")
+            raise G.GuardError("helper", f"{HELPER}(...): expected an integer keypoint index, got {type(i).__name__}")
         if not 0 <= int(i) < ctx.num_keypoints:
-            raise G.GuardError("helper", f"{HELPER}({i}): index outside 0..{ctx.num_keypoints - 1}")
+            raise G.GuardError("helper", f"{HELPER}({int(i) if abs(int(i)) < 10**9 else '<huge>'}): "
+                               f"index outside 0..{ctx.num_keypoints - 1}")
+        if ctx.table is not None:
+            value = float(ctx.table[int(i)])
+            if math.isnan(value):
+                raise G.GuardError("helper", f"{HELPER}({int(i)}): the caller's grasp cost is unavailable")
+            return value
         if ctx.fn is None:
             return 0.0
         return float(ctx.fn(int(i)))
@@ -264,72 +392,71 @@ def _make_helper(ctx: _GraspContext) -> Callable[[int], float]:
     return get_grasping_cost_by_keypoint_idx
 
 
-class _Budget(threading.local):
-    """Per-thread step counter and deadline; loop bodies and comprehensions tick it.
-
-    Loops are the only unbounded constructs the whitelist admits (no while, no recursion,
-    no callable names other than guarded ones), so counting their iterations bounds a call
-    without sys.settrace's per-frame cost, on any thread.
-    """
-
-    events: int = 0
-    max_events: int = 0
-    deadline: float = 0.0
-    time_limit: float = 0.0
-
-    def start(self, time_limit: float, max_events: int) -> None:
-        self.events, self.max_events, self.time_limit = 0, max_events, time_limit
-        self.deadline = time.perf_counter() + time_limit
-
-    def tick(self) -> bool:
-        self.events += 1
-        if self.events > self.max_events:
-            raise G.GuardError("timeout", f"stopped after {self.max_events} loop iterations")
-        if time.perf_counter() > self.deadline:
-            raise G.GuardError("timeout", f"stopped after the {self.time_limit:g} s time limit")
-        return True
+def _last_line(fn: ast.FunctionDef) -> int:
+    return max((getattr(n, "end_lineno", None) or getattr(n, "lineno", fn.lineno) for n in ast.walk(fn)),
+               default=fn.lineno)
 
 
 class SandboxModule:
-    """The compiled, checked functions of one program, sharing one restricted namespace."""
+    """The compiled, checked functions of one program, run in *this* process.
+
+    ``parse_program`` never runs these here: it hosts one in a sandbox process
+    (``isolation.WorkerModule``). Direct use is for the worker itself and for benchmarks.
+    """
 
     def __init__(self, functions: list[ast.FunctionDef], source: str):
         self.source = source
-        self.filename = f"<constraint {source}>"
+        self.filename = FILENAME
         self._ctx = _GraspContext()
-        self._budget = _Budget()
+        names = frozenset(fn.name for fn in functions)
         for fn in functions:
-            check_function(fn, source)
-        tree = ast.Module(body=[_Rewriter().visit(_clone(fn)) for fn in functions], type_ignores=[])
-        ast.fix_missing_locations(tree)
+            check_function(fn, source, names)
+        self.lines = {fn.name: fn.lineno for fn in functions}
+        self.last_lines = {fn.name: _last_line(fn) for fn in functions}
+        try:
+            tree = ast.Module(body=[_Rewriter().visit(copy.deepcopy(fn)) for fn in functions], type_ignores=[])
+            ast.fix_missing_locations(tree)
+            code = compile(tree, self.filename, "exec")
+        except (RecursionError, MemoryError, ValueError, SyntaxError) as exc:
+            raise ConstraintRuleError("depth", f"cannot compile: {type(exc).__name__}", None, None, source) from None
         self.namespace: dict[str, Any] = {"__builtins__": {}, "np": G.safe_numpy(), HELPER: _make_helper(self._ctx)}
         self.namespace.update(G.SAFE_BUILTINS)
         self.namespace.update(G.GUARD_NAMES)
-        self.namespace["__hg_tick"] = self._budget.tick
+        self.namespace["__hg_return"] = guarded_return
         # only 'def' statements with no defaults/decorators/annotations: executing defines, runs nothing
-        exec(compile(tree, self.filename, "exec"), self.namespace)  # noqa: S102
-        self.functions: dict[str, Callable] = {fn.name: self.namespace[fn.name] for fn in functions}
+        exec(code, self.namespace)  # noqa: S102
+        self.functions: dict[str, Callable] = {fn.name: self.namespace.pop(fn.name) for fn in functions}
 
     def call(self, name: str, end_effector: np.ndarray, keypoints: np.ndarray, *,
-             grasp_cost: Callable[[int], float] | None = None, time_limit: float = DEFAULT_TIME_LIMIT,
-             max_events: int = DEFAULT_MAX_EVENTS, max_bytes: int = G.MAX_CALL_BYTES) -> float:
+             grasp_cost: Callable[[int], float] | None = None, grasp_table: np.ndarray | None = None,
+             time_limit: float = DEFAULT_TIME_LIMIT, max_events: int = DEFAULT_MAX_EVENTS,
+             max_bytes: int = G.MAX_CALL_BYTES, deadline: float | None = None) -> float:
         """Run one function on copies of the inputs under the budget; return its scalar cost."""
         ee = np.array(end_effector, dtype=float).reshape(3)
         kp = np.array(keypoints, dtype=float).reshape(-1, 3)
-        self._ctx.fn, self._ctx.num_keypoints = grasp_cost, len(kp)
-        self._budget.start(time_limit, max_events)
+        ctx = self._ctx
+        ctx.fn, ctx.table, ctx.num_keypoints = grasp_cost, grasp_table, len(kp)
+        G.start_budget(time_limit, max_events, deadline)
         G.start_allocation(max_bytes)
         try:
             out = self.functions[name](ee, kp)
         except G.GuardError as exc:
             cls = ConstraintTimeout if exc.rule == "timeout" else ConstraintCallError
-            raise cls(name, self._line(exc), str(exc), exc.rule) from None
+            raise cls(name, self._line(exc), G.short(str(exc)), exc.rule) from None
+        except MemoryError as exc:
+            raise ConstraintCallError(name, self._line(exc), "ran out of memory", "memory") from None
+        except RecursionError as exc:
+            raise ConstraintCallError(name, self._line(exc), "nested too deeply", "recursion") from None
         except Exception as exc:  # anything the untrusted code raised becomes a typed error
-            raise ConstraintCallError(name, self._line(exc), f"{type(exc).__name__}: {exc}") from None
+            raise ConstraintCallError(name, self._line(exc), f"{type(exc).__name__}: {G.short(str(exc))}") from None
         finally:
-            self._ctx.fn = None
+            ctx.fn, ctx.table = None, None
             G.stop_allocation()
-        return self._scalar(name, out)
+            G.stop_budget()
+        if type(out) is not float:  # fell off the end: every 'return' goes through guarded_return
+            raise ConstraintCallError(name, self.last_lines.get(name), f"returned {type(out).__name__}, "
+                                      "expected a number", "return-type")
+        return out
 
     def _line(self, exc: BaseException) -> int | None:
         """Innermost line of the sandboxed code in the traceback."""
@@ -340,37 +467,19 @@ class SandboxModule:
             tb = tb.tb_next
         return line
 
-    @staticmethod
-    def _scalar(name: str, out: Any) -> float:
-        try:
-            arr = np.asarray(out, dtype=float)
-        except (TypeError, ValueError):
-            raise ConstraintCallError(name, None, f"returned {type(out).__name__}, expected a number",
-                                      "return-type") from None
-        if arr.size != 1:
-            raise ConstraintCallError(name, None, f"returned an array of shape {arr.shape}, expected a scalar cost",
-                                      "return-type")
-        value = float(arr.reshape(()))
-        if np.isnan(value):
-            raise ConstraintCallError(name, None, "returned NaN", "return-type")
-        return value
-
-
-def _clone(fn: ast.FunctionDef) -> ast.FunctionDef:
-    """A deep copy, so the checked tree the caller holds is not rewritten in place."""
-    import copy
-
-    return copy.deepcopy(fn)
-
 
 def parse_source(text: str, source: str = "<program>") -> ast.Module:
-    """Parse program text with size limits; syntax errors become rule errors with a line."""
+    """Parse program text with size and depth limits; syntax errors become rule errors with a line."""
     if len(text) > MAX_SOURCE_CHARS:
         raise ConstraintRuleError("size", f"program has {len(text)} characters (limit {MAX_SOURCE_CHARS})",
                                   None, None, source)
     try:
-        return ast.parse(text, filename=source)
+        tree = ast.parse(text, filename=source)
     except SyntaxError as exc:
-        raise ConstraintRuleError("syntax", exc.msg or "invalid syntax", exc.lineno, None, source) from None
+        raise ConstraintRuleError("syntax", G.short(exc.msg or "invalid syntax"), exc.lineno, None, source) from None
     except (ValueError, RecursionError, MemoryError) as exc:
-        raise ConstraintRuleError("syntax", f"cannot parse: {exc}", None, None, source) from None
+        raise ConstraintRuleError("syntax", f"cannot parse: {type(exc).__name__}: {G.short(str(exc), 120)}",
+                                  None, None, source) from None
+    check_depth(tree, source)
+    return tree
+

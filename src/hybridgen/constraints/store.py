@@ -1,7 +1,9 @@
 """Keep a task's constraint program inside its source HDF5 file (``data`` attributes).
 
-Generation then reads labels and program from one file, and the program text it runs is
-the text that was checked (it is re-checked on load all the same).
+Generation then reads labels and program from one file. A stored program is data an
+attacker may have written: on load it goes through ``parse_program`` like any other
+(checked, compiled and sample-called in the sandbox process); the stored origin is only
+a label (cleaned for printing) and changes nothing about how the program is checked.
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ import os
 import h5py
 
 from ..errors import ConstraintError
-from .program import ConstraintProgram, parse_program
+from .errors import ConstraintRuleError
+from .program import MAX_ANSWER_CHARS, ConstraintProgram, clean_origin, parse_program
 
 ATTR_TEXT = "hybridgen_constraint_program"
 ATTR_ORIGIN = "hybridgen_constraint_origin"
@@ -26,13 +29,31 @@ def save_program(path: str | os.PathLike, program: ConstraintProgram) -> None:
         f["data"].attrs[ATTR_ORIGIN] = program.origin
 
 
+def _text(value: object, path: str, key: str, limit: int) -> str:
+    if isinstance(value, bytes):
+        if len(value) > 4 * limit:
+            raise ConstraintRuleError("size", f"{path}: attribute data/{key} has {len(value)} bytes", None, None, path)
+        try:
+            return value.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ConstraintRuleError("stored", f"{path}: attribute data/{key} is not UTF-8 text", None, None,
+                                      path) from None
+    if isinstance(value, str):
+        if len(value) > limit:
+            raise ConstraintRuleError("size", f"{path}: attribute data/{key} has {len(value)} characters", None, None,
+                                      path)
+        return value
+    raise ConstraintRuleError("stored", f"{path}: attribute data/{key} is a {type(value).__name__}, expected text",
+                              None, None, path)
+
+
 def load_stored_program(path: str | os.PathLike) -> ConstraintProgram | None:
-    """The stored program, re-checked; None when the file has none."""
+    """The stored program, checked like any program (``parse_program``); None when the file has none."""
+    where = clean_origin(path)
     with h5py.File(path, "r") as f:
         attrs = f["data"].attrs if "data" in f else {}
         if ATTR_TEXT not in attrs:
             return None
-        text, origin = attrs[ATTR_TEXT], attrs.get(ATTR_ORIGIN, str(path))
-    text = text.decode() if isinstance(text, bytes) else str(text)
-    origin = origin.decode() if isinstance(origin, bytes) else str(origin)
-    return parse_program(text, origin=origin)
+        text = _text(attrs[ATTR_TEXT], where, ATTR_TEXT, MAX_ANSWER_CHARS)
+        origin = _text(attrs[ATTR_ORIGIN], where, ATTR_ORIGIN, 10_000) if ATTR_ORIGIN in attrs else str(path)
+    return parse_program(text, origin=clean_origin(origin))
