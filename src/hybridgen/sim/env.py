@@ -28,13 +28,32 @@ ROBOMIMIC_ROBOSUITE_TYPE = 1  # robomimic EnvType.ROBOSUITE_TYPE
 LOW_DIM_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "object")
 
 
+class _ImportNotices(logging.Filter):
+    """Drops what robosuite logs while it is imported (no private macro file, no robosuite_models,
+    no mink IK): advice about setups hybridgen never uses, printed over our progress bars."""
+
+    FILES = (os.path.join("robosuite", "macros.py"), os.path.join("robosuite", "__init__.py"))
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.levelno <= logging.WARNING and record.pathname.endswith(self.FILES))
+
+
+def _quiet_robosuite_import() -> None:
+    """Filter robosuite's import-time notices; its logger keeps the filter when robosuite configures it."""
+    logger = logging.getLogger("robosuite_logs")
+    if not any(isinstance(f, _ImportNotices) for f in logger.filters):
+        logger.addFilter(_ImportNotices())
+
+
+# sim/__init__ imports this module first, so this runs before any module of sim/ imports robosuite
+_quiet_robosuite_import()
+
+
 def _import_robosuite():
     """Import robosuite quietly (its macro/robot-model warnings are noise for users)."""
-    logging.disable(logging.WARNING)
-    try:
-        import robosuite
-    finally:
-        logging.disable(logging.NOTSET)
+    _quiet_robosuite_import()
+    import robosuite
+
     for name in ("robosuite_logs", "robosuite"):
         logging.getLogger(name).setLevel(logging.ERROR)
     from . import table_env  # noqa: F401  registers HybridTable with robosuite
