@@ -44,6 +44,7 @@ class Segment:
     source: int
     held: str | None
     held_path: np.ndarray | None = None  # (n, 4, 4) the source's achieved held-object poses, carried into the scene
+    grasped: str | None = None  # what a gripper closing inside this segment picks up (the next subtask's load)
 
 
 def attempt_seed(base_seed: int, index: int) -> int:
@@ -76,7 +77,8 @@ def choose_segment(
         targets = object_centric(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
     # where the source's held object went, carried into the scene (what the object servo tracks)
     held_path = object_centric(src.object_poses[held][s:e], src.object_poses[sub.object_ref][s], ref_now) if held else None
-    return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path)
+    grasped = env.task.held_in(k + 1) if k + 1 < len(env.task.subtasks) else None
+    return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path, grasped)
 
 
 def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: GenerationConfig,
@@ -147,6 +149,13 @@ def runs(labels: np.ndarray) -> list[tuple[bytes, int, int]]:
     return [(bytes(labels[a]), int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def gripper_events(gripper: np.ndarray, a: int, b: int) -> list[int]:
+    """Indices in (a, b) where the commanded gripper opens or closes: an R run is split there."""
+    closed = np.asarray(gripper[a:b]) > 0
+    return [a + 1 + int(i) for i in np.flatnonzero(closed[1:] != closed[:-1])]
+
+
+GRIP_HOLD = 10  # steps the hand holds at a gripper event inside an R run (the Panda's fingers close in about 10)
 SERVO_CLIP = 0.02  # m: the object error the servo acts on is clipped to this (no lunges after a slip)
 
 
@@ -226,10 +235,7 @@ class _Executor:
         pieces = runs(seg.labels) if cfg.replan != "none" else [(b"D", 0, len(seg.targets))]
         for j, (lab, a, b) in enumerate(pieces):
             if lab == b"R":
-                goal = seg.targets[b] if b < len(seg.targets) else seg.targets[b - 1]
-                ctx = self.ctx if cfg.replan == "planner" else ReplanContext(None, [], None)
-                run = RRun(last_target, goal, b - a, seg.held, seg.targets[a:b], float(seg.gripper[a]))
-                track(plan_run(self.env, ctx, run, seed), seg.gripper[a], b"R")
+                self._replan(seg, a, b, last_target, seed)
             else:
                 if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended
                     interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
@@ -238,6 +244,21 @@ class _Executor:
                 track(seg.targets[a:b], seg.gripper[a:b], lab, *self._closed_loop(seg, a, b))
             last_target = track.rec.episode.target_pose[-1]
         return last_target
+
+    def _replan(self, seg: Segment, a: int, b: int, start: np.ndarray, seed: int) -> None:
+        """Plan R run a..b. A model may leave a grasp or release inside R (the paper's prompt calls
+        grasping a skill), so at each gripper event the plan ends at the source's pose there, the
+        hand holds while the fingers move, and the rest is planned with the new grip and load."""
+        ctx = self.ctx if self.cfg.replan == "planner" else ReplanContext(None, [], None)
+        cuts, held = [a, *gripper_events(seg.gripper, a, b), b], seg.held
+        for i, (s, e) in enumerate(zip(cuts[:-1], cuts[1:])):
+            if i > 0:
+                held = seg.grasped if seg.gripper[s] > 0 else None
+                self.track(np.repeat(seg.targets[s : s + 1], GRIP_HOLD, axis=0), seg.gripper[s], b"R")
+                start = self.track.rec.episode.target_pose[-1]
+            goal = seg.targets[e] if e < len(seg.targets) else seg.targets[e - 1]
+            run = RRun(start, goal, e - s, held, seg.targets[s:e], float(seg.gripper[s]))
+            self.track(plan_run(self.env, ctx, run, seed + i), seg.gripper[s], b"R")
 
     def _closed_loop(self, seg: Segment, a: int, b: int) -> tuple[CatchUp | None, Servo | None]:
         """The execution extras that act on poses a..b of ``seg`` (both only while an object is held)."""

@@ -101,7 +101,11 @@ def linear_path(start: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RRun:
-    """One replannable run: from ``start`` to ``goal`` in about ``steps`` steps, what is held, the source's poses."""
+    """One replannable run: from ``start`` to ``goal`` in about ``steps`` steps, what is held, the source's poses.
+
+    The gripper is one value for the whole run: the executor splits a source's R run at its
+    gripper events, so a grasp happens at the end of a planned approach, not never.
+    """
 
     start: np.ndarray
     goal: np.ndarray

@@ -1,0 +1,57 @@
+"""A grasp inside a replannable run is kept: the planned approach ends where the source closes, then the fingers close.
+
+A model told that grasping is a skill labels approach, grasp and lift R; before, an R run was
+executed with the gripper value at its start and the nut was never picked up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hybridgen.constraints.store import load_stored_program
+from hybridgen.dataset.hdf5 import load_sources, write_dataset
+from hybridgen.generation.attempt import GRIP_HOLD, gripper_events, run_attempt
+from hybridgen.generation.config import GenerationConfig
+from hybridgen.generation.pipeline import hybrid_generation, hybrid_planner
+from hybridgen.generation.replan import ReplanContext
+from hybridgen.segmentation.analyze import analyze_sources
+from hybridgen.segmentation.boundaries import subtask_segments
+from hybridgen.sim import make_env
+from hybridgen.sources.collect import collect
+
+
+def test_gripper_events_are_the_steps_where_the_command_flips():
+    g = np.array([-1, -1, 1, 1, 1, -1, -1], dtype=float)
+    assert gripper_events(g, 0, 7) == [2, 5]
+    assert gripper_events(g, 2, 5) == [] and gripper_events(g, 1, 4) == [2]
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_stage1_grasps_inside_an_r_run(tmp_path):
+    env = make_env("square_d0")
+    demos, _ = collect(env, 2, seed=1)
+    src = tmp_path / "src.hdf5"
+    write_dataset(src, demos, env.env_args())
+    analyze_sources(src, "square_d0")  # offline program; its labels are replaced below
+    sources = load_sources(src)
+    for s in sources:  # synthetic model answer: the whole grasp subtask is R, the grasp included
+        lab = np.asarray(s.extra["pose_labels"], dtype="S1").copy()
+        end = subtask_segments(s, env.task)[0][1]
+        lab[:end] = b"R"
+        assert any(0 < t < end for t in gripper_events(s.gripper_action[:, 0], 0, len(s)))
+        s.extra["pose_labels"] = lab
+    ctx = ReplanContext.from_bundled("square", load_stored_program(src), hybrid_planner())
+    cfg = replace(hybrid_generation(GenerationConfig(task="square_d0", num=1)), replan="planner")
+    results = [run_attempt(env, sources, cfg, seed, ctx=ctx) for seed in range(3)]
+    env.close()
+    assert sum(r.success for r in results) >= 1, [r.reason for r in results]
+    for r in results:
+        closed = np.flatnonzero(np.asarray(r.episode.actions)[:, 6] > 0)
+        assert len(closed) and r.failed_subtask != 0, r.reason  # the nut is grasped in every attempt
+        held = np.asarray(r.episode.target_pose[closed[0] : closed[0] + GRIP_HOLD])
+        assert np.allclose(held, held[0])  # the fingers close with the hand held at the source's grasp pose
+
