@@ -55,5 +55,9 @@ def load_stored_program(path: str | os.PathLike) -> ConstraintProgram | None:
         if ATTR_TEXT not in attrs:
             return None
         text = _text(attrs[ATTR_TEXT], where, ATTR_TEXT, MAX_ANSWER_CHARS)
-        origin = _text(attrs[ATTR_ORIGIN], where, ATTR_ORIGIN, 10_000) if ATTR_ORIGIN in attrs else str(path)
+        origin = attrs[ATTR_ORIGIN] if ATTR_ORIGIN in attrs else None
+    # a label only: whatever it holds, it is cut and cleaned, never refused or believed
+    if isinstance(origin, bytes):
+        origin = origin[:4096].decode("utf-8", errors="replace")
+    origin = origin[:4096] if isinstance(origin, str) else str(path)
     return parse_program(text, origin=clean_origin(origin))
