@@ -67,18 +67,21 @@ def _cmd_collect(args: argparse.Namespace) -> int:
 
 
 def _cmd_prepare(args: argparse.Namespace) -> int:
+    from .dataset.hdf5 import read_env_args
     from .sim import make_env
-    from .sources.prepare import prepare
+    from .sources.prepare import prepare, task_for
 
-    n = prepare(args.input, args.out, make_env(args.task))
-    print(f"prepared {n} demos with their per-step record -> {args.out}")
+    task = args.task or task_for(read_env_args(args.input))
+    if not task:
+        raise HybridGenError(f"{args.input}: cannot tell the task variant from its env_args; pass --task")
+    print(prepare(args.input, args.out, make_env(task)).text())
     return 0
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .dataset.validate import validate
+    from .dataset.validate import inspect, require
 
-    print(validate(args.file, require_datagen=not args.no_datagen).text())
+    print((require(args.file, args.for_command) if args.for_command else inspect(args.file)).text())
     return 0
 
 
@@ -86,34 +89,49 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     import h5py
     import numpy as np
 
-    from .dataset.hdf5 import _attr_str, read_env_args
+    from .dataset.hdf5 import _attr_str, demo_names, read_env_args
+    from .dataset.validate import robosuite_version
     from .sim import SimState, make_env
+    from .sim.legacy import model_origin
+    from .sources.prepare import task_for
 
-    env_args = read_env_args(args.file)
-    task = args.task or env_args.get("hybridgen_task")
+    task = args.task or task_for(read_env_args(args.file))
     if not task:
         raise HybridGenError(f"{args.file}: env_args has no 'hybridgen_task'; pass --task")
-    name = f"demo_{args.demo}"
-    with h5py.File(args.file, "r") as f:
-        if name not in f["data"]:
-            raise HybridGenError(f"{args.file}: no data/{name}")
-        g = f["data"][name]
-        states, actions, xml = g["states"][()], g["actions"][()], _attr_str(g.attrs["model_file"])
     env = make_env(task)
-    env.set_state(SimState(flat=states[0], model_xml=xml))
-    success, frames = False, []
-    for a in actions:
-        if args.video:
-            frames.append(env.render("agentview", 256, 256).rgb)
-        env.step(np.asarray(a))
-        success |= env.is_success()
-    print(f"{args.file} {name}: replayed {len(actions)} actions: {'SUCCESS' if success else 'FAILURE'}")
+    with h5py.File(args.file, "r") as f:
+        names, version = (demo_names(f) if args.all else [f"demo_{args.demo}"]), robosuite_version(f)
+    frames, ok = [], {}
+    for name in names:
+        with h5py.File(args.file, "r") as f:
+            if name not in f["data"]:
+                raise HybridGenError(f"{args.file}: no data/{name}")
+            g = f["data"][name]
+            if "states" not in g:
+                raise HybridGenError(f"{args.file}: data/{name}/states: missing; `hybridgen replay` starts from states[0]")
+            states, actions, xml = g["states"][()], g["actions"][()], _attr_str(g.attrs.get("model_file", ""))
+        try:
+            env.set_state(SimState(flat=states[0], model_xml=xml))
+        except HybridGenError as exc:
+            raise HybridGenError(f"{args.file}: data/{name}: {exc}") from exc
+        how = model_origin(xml, env.model_xml())
+        success = False
+        for a in actions:
+            if args.video:
+                frames.append(env.render("agentview", 256, 256).rgb)
+            env.step(np.asarray(a))
+            success |= env.is_success()
+        ok[name] = success
+        note = "" if how == "stored" else f" (robosuite {version or 'unknown'} file; model {how})"
+        print(f"{args.file} {name}: replayed {len(actions)} actions: {'SUCCESS' if success else 'FAILURE'}{note}")
+    if args.all:
+        print(f"{sum(ok.values())}/{len(ok)} demos replay to success from their first stored state")
     if args.video:
         import imageio
 
         imageio.mimwrite(args.video, np.stack(frames), fps=20, macro_block_size=1)
         print(f"video: {args.video}")
-    return 0 if success else 1
+    return 0 if all(ok.values()) else 1
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
@@ -307,20 +325,24 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--video-demos", type=int, default=3)
     c.set_defaults(fn=_cmd_collect)
 
-    pr = sub.add_parser("prepare", help="add the per-step record to a robomimic dataset by replaying its states")
+    pr = sub.add_parser("prepare", help="add the per-step record to a robomimic dataset by replaying its states "
+                                        "(robosuite 1.2-1.4 files too)")
     pr.add_argument("input")
-    pr.add_argument("--task", required=True)
+    pr.add_argument("--task", default=None, help="task variant (default: from the file's env_args, e.g. Square_D1)")
     pr.add_argument("--out", required=True)
     pr.set_defaults(fn=_cmd_prepare)
 
-    i = sub.add_parser("inspect", help="validate a dataset against the contract and summarise it")
+    i = sub.add_parser("inspect", help="check robomimic's required keys, summarise, and say what each command needs")
     i.add_argument("file")
-    i.add_argument("--no-datagen", action="store_true", help="do not require datagen_info (plain robomimic files)")
+    i.add_argument("--for", dest="for_command", default=None, choices=("prepare", "replay", "generate", "analyze", "train"),
+                   help="fail (exit 2) naming the key this command needs that the file lacks")
+    i.add_argument("--no-datagen", action="store_true", help="kept for old scripts: datagen_info is reported per command now")
     i.set_defaults(fn=_cmd_inspect)
 
     r = sub.add_parser("replay", help="replay a demo's actions from its initial state and report success")
     r.add_argument("file")
     r.add_argument("--demo", type=int, default=0)
+    r.add_argument("--all", action="store_true", help="replay every demo and report how many reach success")
     r.add_argument("--task", default=None, help="task variant (default: from the file's env_args)")
     r.add_argument("--video", default=None)
     r.set_defaults(fn=_cmd_replay)
@@ -348,8 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("source")
     a.add_argument("--task", required=True)
     a.add_argument("--vlm", default="offline", choices=("offline", "gemini", "openai"))
-    a.add_argument("--model", default=None)
-    a.add_argument("--base-url", default=None)
+    a.add_argument("--vlm-model", "--model", dest="model", default=None, help="model name for --vlm gemini|openai")
+    a.add_argument("--vlm-base-url", "--base-url", dest="base_url", default=None,
+                   help="endpoint for --vlm openai (any OpenAI-compatible server) or gemini (default: OPENAI_BASE_URL)")
     a.add_argument("--vlm-cache", default=None)
     a.add_argument("--contacts", action="store_true", help="refine labels with MuJoCo contacts (replays states)")
     a.add_argument("--program-out", default=None)

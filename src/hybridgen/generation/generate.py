@@ -33,6 +33,7 @@ class GenStats:
     planner_calls: int = 0
     planner_failures: int = 0
     planner_seconds: float = 0.0
+    planner_failure_reasons: dict[str, int] = field(default_factory=dict)  # why plans fell back to the source path
 
     @property
     def rate(self) -> float:
@@ -79,12 +80,14 @@ class _Outcome:
     sim_errors: int
     seconds: float
     planner: tuple[int, int, float]
+    planner_reasons: dict[str, int] = field(default_factory=dict)
 
 
 def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras, ctx) -> _Outcome:
     """Attempt ``index`` with simulator-error retries (retries use neighbouring seeds)."""
     t0 = time.perf_counter()
     before = ctx.snapshot() if ctx is not None else (0, 0, 0.0)
+    reasons_before = dict(ctx.reasons) if ctx is not None else {}
     result, errors = None, 0
     for retry in range(cfg.max_sim_retries + 1):
         try:
@@ -94,7 +97,8 @@ def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras
             errors += 1
     after = ctx.snapshot() if ctx is not None else (0, 0, 0.0)
     planner = tuple(a - b for a, b in zip(after, before))
-    return _Outcome(index, result, errors, time.perf_counter() - t0, planner)
+    reasons = {k: n - reasons_before.get(k, 0) for k, n in (ctx.reasons.items() if ctx is not None else ())}
+    return _Outcome(index, result, errors, time.perf_counter() - t0, planner, {k: n for k, n in reasons.items() if n})
 
 
 _WORKER: dict = {}
@@ -182,6 +186,8 @@ def _account(stats: GenStats, oc: _Outcome, reasons: Counter, writer: DatasetWri
     stats.planner_calls += oc.planner[0]
     stats.planner_failures += oc.planner[1]
     stats.planner_seconds += oc.planner[2]
+    for why, n in oc.planner_reasons.items():
+        stats.planner_failure_reasons[why] = stats.planner_failure_reasons.get(why, 0) + n
     if oc.result is None:
         return
     stats.attempts += 1

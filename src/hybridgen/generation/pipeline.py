@@ -15,8 +15,9 @@ from pathlib import Path
 
 from ..constraints.store import load_stored_program
 from ..dataset.hdf5 import DatasetWriter, load_sources
-from ..errors import ConfigError, GenerationError, TaskError
+from ..errors import ConfigError, GenerationError, HybridGenError, TaskError
 from ..keypoints.command import annotated_scene, run_keypoints
+from ..keypoints.serialize import read_proposal
 from ..options import option
 from ..planning import PathPlanner, PlannerConfig
 from ..segmentation.analyze import analyze_sources
@@ -45,6 +46,8 @@ class RunConfig:
     num: int = option(1000, "final demos")
     vlm: str = option("offline", "who labels D/R and writes the constraint program", choices=BACKENDS)
     vlm_model: str | None = option(None, "model name for --vlm gemini|openai")
+    vlm_base_url: str | None = option(None, "endpoint for --vlm openai (any OpenAI-compatible server: vLLM, Ollama...) "
+                                            "or gemini; default: OPENAI_BASE_URL, else the service's own")
     vlm_cache: str | None = option(None, "directory of cached VLM answers")
     method: str = option("hybridgen", "hybridgen (two stages) or mimicgen (the baseline)", choices=METHODS)
     no_vlm: bool = option(False, "ablation (b): R runs by linear interpolation instead of the planner")
@@ -111,15 +114,12 @@ def analyze_run_sources(cfg: RunConfig, src: Path) -> None:
         return
     first = load_sources(src)[0]
     image = None if cfg.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
-    analyze_sources(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, keypoint_image=image)
+    analyze_sources(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, base_url=cfg.vlm_base_url,
+                    keypoint_image=image)
 
 
 def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
     """Keypoints and program for the planner; also writes DIR/keypoints.{png,json}."""
-    from ..constraints.store import load_stored_program
-    from ..keypoints.command import run_keypoints
-    from ..keypoints.serialize import read_proposal
-
     kp_json = run_dir / "keypoints.json"
     if not kp_json.exists():
         run_keypoints(cfg.task, cfg.seed, None, run_dir / "keypoints.png", kp_json)
@@ -153,31 +153,62 @@ def hybrid_generation(base: GenerationConfig, selection: str = "grt",
 
 
 def run_pipeline(cfg: RunConfig) -> dict:
-    """Run (or resume) every stage; returns and writes DIR/run.json with each stage's stats."""
+    """Run (or resume) every stage; returns and writes DIR/run.json with each stage's stats.
+
+    run.json is written after every stage and when a stage fails (with ``"error"``), so a failed
+    run still says what was attempted and why plans and attempts failed.
+    """
     run_dir = Path(cfg.out)
     run_dir.mkdir(parents=True, exist_ok=True)
+    summary: dict = {"config": asdict(cfg), "execution": asdict(cfg.execution)}
+    try:
+        _run_stages(cfg, run_dir, summary)
+    except HybridGenError as exc:
+        summary["error"] = f"{type(exc).__name__}: {exc}"
+        _write_summary(run_dir, summary)
+        raise
+    _write_summary(run_dir, summary)
+    return summary
+
+
+def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
+    """Every stage in order, each one's stats added to ``summary`` (and written) as it ends."""
     src = prepare_sources(cfg, run_dir)
-    ex = cfg.execution
-    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=ex)
-    summary: dict = {"config": asdict(cfg), "execution": asdict(ex), "source": str(src)}
+    summary["source"] = str(src)
+    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=cfg.execution)
     if cfg.method == "mimicgen":
         gen = replace(base, max_attempts=_cap(cfg, cfg.num))
         st = _stage(cfg, load_sources(src), gen, run_dir / "mimicgen.hdf5")
         summary["mimicgen"] = {"file": str(run_dir / "mimicgen.hdf5"), **st.as_dict()}
-    else:
-        analyze_run_sources(cfg, src)
-        ctx = keypoint_context(cfg, run_dir, src)
-        hyb = hybrid_generation(base, cfg.selection, ex)
-        s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
-        st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
-        summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}
-        if st1.successes == 0:
-            raise GenerationError(f"stage 1 produced no successful demos in {st1.attempts} attempts")
-        s2 = replace(hyb, num=cfg.num, replan="none", seed=cfg.seed + 1, max_attempts=_cap(cfg, cfg.num))
-        st2 = _stage(cfg, load_sources(run_dir / "stage1.hdf5"), s2, run_dir / "stage2.hdf5")
-        summary["stage2"] = {"file": str(run_dir / "stage2.hdf5"), **st2.as_dict()}
-    (run_dir / "run.json").write_text(json.dumps(summary, indent=2, default=str))
-    return summary
+        return
+    analyze_run_sources(cfg, src)
+    ctx = keypoint_context(cfg, run_dir, src)
+    hyb = hybrid_generation(base, cfg.selection, cfg.execution)
+    s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
+    st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
+    summary["stage1"] = {"file": str(run_dir / "stage1.hdf5"), **st1.as_dict()}
+    _write_summary(run_dir, summary)
+    if st1.successes == 0:
+        raise GenerationError(f"stage 1 produced no successful demos in {st1.attempts} attempts; "
+                              f"{_why(st1)}; see {run_dir / 'run.json'}")
+    s2 = replace(hyb, num=cfg.num, replan="none", seed=cfg.seed + 1, max_attempts=_cap(cfg, cfg.num))
+    st2 = _stage(cfg, load_sources(run_dir / "stage1.hdf5"), s2, run_dir / "stage2.hdf5")
+    summary["stage2"] = {"file": str(run_dir / "stage2.hdf5"), **st2.as_dict()}
+
+
+def _why(st: GenStats) -> str:
+    """The most frequent attempt failure and planner failure, for an error message."""
+    top = max(st.failure_reasons.items(), key=lambda kv: kv[1], default=None)
+    plan = max(st.planner_failure_reasons.items(), key=lambda kv: kv[1], default=None)
+    out = f"most attempts: {top[0]!r} ({top[1]}x)" if top else "no attempt finished"
+    out += f"; planner failed {st.planner_failures} of {st.planner_calls} calls"
+    return out + (f", most: {plan[0]!r} ({plan[1]}x)" if plan else "")
+
+
+def _write_summary(run_dir: Path, summary: dict) -> None:
+    tmp = run_dir / "run.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2, default=str))
+    os.replace(tmp, run_dir / "run.json")
 
 
 def _cap(cfg: RunConfig, wanted: int) -> int:
