@@ -51,7 +51,7 @@ from . import guards as G
 from .analysis import ProgramSpec
 from .errors import ConstraintCallError, ConstraintQuarantined, ConstraintRuleError, ConstraintTimeout
 from .sandbox import DEFAULT_MAX_EVENTS, DEFAULT_TIME_LIMIT, FILENAME
-from .worker import CALL_HEADER, ZYGOTE_MSG
+from .worker import CALL_HEADER, ZYGOTE_MSG, index_bytes
 
 GRACE = 0.5  # s the watchdog waits beyond a request's own limit
 LOAD_WALL = 2.5  # s for the worker to check and describe a program
@@ -155,6 +155,7 @@ class _Zygote:
 
 _ZYGOTE: _Zygote | None = None
 _GLOBAL = threading.Lock()
+_PID = os.getpid()  # this process (updated in a forked child)
 
 
 def _zygote() -> _Zygote:
@@ -193,7 +194,7 @@ class _Process:
         self._buf = bytearray()
 
     def usable(self) -> bool:
-        return not self.dead and self.owner == os.getpid()
+        return not self.dead and self.owner == _PID
 
     def send(self, payload: bytes, deadline: float) -> None:
         data = memoryview(struct.pack("<I", len(payload)) + payload)
@@ -223,13 +224,14 @@ class _Process:
                     msg = bytes(buf[4: 4 + n])
                     del buf[: 4 + n]
                     return msg
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise _Late
+            if not self._in.poll(math.ceil(remaining * 1000)):  # the reply is never there at once: wait first
+                continue
             try:
                 chunk = os.read(self.resp, 1 << 16)
             except BlockingIOError:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise _Late from None
-                self._in.poll(math.ceil(remaining * 1000))
                 continue
             except OSError:
                 raise _Dead from None
@@ -488,20 +490,20 @@ class WorkerModule:
                 raise ConstraintQuarantined(names[0], None, f"the program is quarantined: {self.quarantined}",
                                             "quarantined")
             try:
-                idx = np.array([self._index[n] for n in names], dtype="<u2")
+                idx = [self._index[n] for n in names]
             except KeyError as exc:
                 raise ConstraintCallError(str(exc.args[0]), None, "no such function in the program", "input") from None
-            n, k = kp.shape[0], kp.shape[1]
+            n, k, m = kp.shape[0], kp.shape[1], len(names)
             if k > MAX_KEYPOINTS:
                 raise ConstraintCallError(names[0], None, f"{k} keypoints (limit {MAX_KEYPOINTS})", "input")
+            table = np.zeros(k) if grasp_cost is None else _grasp_table(grasp_cost, k)
             payload = b"".join((
-                b"C", CALL_HEADER.pack(len(names), n, k, float(time_limit), float(batch_limit), int(max_events),
-                                       int(max_bytes)),
-                idx.tobytes(), np.ascontiguousarray(ee, dtype="<f8").tobytes(),
-                np.ascontiguousarray(kp, dtype="<f8").tobytes(), _grasp_table(grasp_cost, k).astype("<f8").tobytes(),
+                b"C", CALL_HEADER.pack(m, n, k, float(time_limit), float(batch_limit), int(max_events), int(max_bytes)),
+                index_bytes(idx), np.ascontiguousarray(ee, dtype="<f8").tobytes(),
+                np.ascontiguousarray(kp, dtype="<f8").tobytes(), table.astype("<f8", copy=False).tobytes(),
             ))
             proc = self._process()
-            self.calls += n * len(names)
+            self.calls += n * m
             try:
                 try:
                     reply = proc.request(payload, batch_limit + GRACE)
@@ -515,10 +517,11 @@ class WorkerModule:
                 self._died(proc, names, killed=True, limit=batch_limit)
             except (_Dead, _Protocol):
                 self._died(proc, names, killed=False, limit=batch_limit)
-            if reply[:1] == b"V":
+            if reply[:1] == b"V" and len(reply) == 1 + 8 * n * m:
                 values = np.frombuffer(reply, dtype="<f8", offset=1)
-                if values.size == n * len(names) and np.isfinite(values).all():
-                    return values.reshape(n, len(names)).copy()
+                if np.isfinite(values).all():  # the worker checked; a process that ran model code is not believed
+                    return values.reshape(n, m).copy()
+            if reply[:1] == b"V":
                 self._died(proc, names, killed=True, limit=batch_limit)
             exc = _decode_error(reply, self.source)
             if getattr(exc, "rule", None) in LIMIT_RULES:
@@ -605,8 +608,9 @@ def load(code: str, source: str, *, num_keypoints: int | None = None, time_limit
 
 def _after_fork_in_child() -> None:
     """A forked child must not share the parent's zygote or workers: it starts its own."""
-    global _ZYGOTE, _GLOBAL
+    global _ZYGOTE, _GLOBAL, _PID
     _GLOBAL = threading.Lock()
+    _PID = os.getpid()
     if _ZYGOTE is not None:
         _ZYGOTE.abandon()
         _ZYGOTE = None

@@ -51,7 +51,14 @@ from .sandbox import DEFAULT_MAX_EVENTS, SandboxModule
 
 FD_REQ, FD_RESP, FD_DIAG = 3, 4, 5
 WORKER_MEMORY = 512 * 2**20  # address space of one worker, numpy included
-CALL_HEADER = struct.Struct("<HIIddqq")  # functions, samples, keypoints, time limit, batch limit, events, bytes
+# functions m, samples n, keypoints k, time limit, batch limit, events, bytes; padded so the floats are aligned
+CALL_HEADER = struct.Struct("<HIIddqq5x")  # 47 bytes + the op byte = 48
+
+
+def index_bytes(idx: list[int]) -> bytes:
+    """Function indices as u16, padded to a multiple of 4 (8 bytes)."""
+    pad = (-len(idx)) % 4
+    return struct.pack(f"<{len(idx) + pad}H", *idx, *([0] * pad))
 ZYGOTE_MSG = struct.Struct("<ci")
 MAX_REQUEST = 64 * 2**20
 
@@ -266,14 +273,28 @@ def _apply_limits() -> None:
             pass
 
 
+_CPU = [0.0, 0.0, 0]  # wall clock and CPU time at the last look, the soft RLIMIT_CPU in force
+
+
 def _cpu_budget(seconds: float) -> None:
-    """RLIMIT_CPU soft limit = CPU used so far + this request's budget (SIGXCPU past it)."""
+    """RLIMIT_CPU soft limit: at most CPU used so far + this request's budget + 2 s (SIGXCPU past it).
+
+    Set again only when the one in force might not allow ``seconds`` more (the limit has
+    one-second granularity). A single-threaded process uses no more CPU than wall-clock
+    time, so most calls need no system call at all.
+    """
+    now = time.perf_counter()
+    wall, cpu, soft = _CPU
+    if soft and cpu + (now - wall) + seconds + 0.5 <= soft:
+        return
     ru = resource.getrusage(resource.RUSAGE_SELF)
-    soft = int(math.ceil(ru.ru_utime + ru.ru_stime + seconds)) + 1
+    used = ru.ru_utime + ru.ru_stime
+    soft = int(math.ceil(used + seconds)) + 2
     _, hard = resource.getrlimit(resource.RLIMIT_CPU)
     if hard != resource.RLIM_INFINITY:
         soft = min(soft, hard)
     resource.setrlimit(resource.RLIMIT_CPU, (soft, hard))
+    _CPU[:] = [now, used, soft]
 
 
 # ----------------------------------------------------------------------------- worker loop
@@ -388,29 +409,28 @@ def _call(module: SandboxModule | None, names: list[str], body: bytes) -> bytes:
         return _error(ConstraintCallError("<program>", None, "no program loaded", "sandbox"))
     m, n, k, time_limit, batch_limit, max_events, max_bytes = CALL_HEADER.unpack_from(body)
     off = CALL_HEADER.size
-    idx = np.frombuffer(body, dtype="<u2", count=m, offset=off)
-    off += 2 * m
-    ee = np.frombuffer(body, dtype="<f8", count=3 * n, offset=off).reshape(n, 3)
-    off += 24 * n
-    kp = np.frombuffer(body, dtype="<f8", count=3 * n * k, offset=off).reshape(n, k, 3)
-    off += 24 * n * k
-    table = np.frombuffer(body, dtype="<f8", count=k, offset=off)
+    idx = struct.unpack_from(f"<{m}H", body, off)
+    off += 2 * (m + (-m) % 4)
+    floats = np.frombuffer(body, dtype="<f8", offset=off)
+    ee = floats[: 3 * n].reshape(n, 3)
+    kp = floats[3 * n: 3 * n + 3 * n * k].reshape(n, k, 3)
+    table = floats[3 * n + 3 * n * k: 3 * n + 3 * n * k + k]
     fns = [names[i] for i in idx]
     _cpu_budget(batch_limit + 1.0)
     deadline = time.perf_counter() + batch_limit
-    out = np.empty((n, m))
+    events, nbytes = max_events or DEFAULT_MAX_EVENTS, max_bytes or G.MAX_CALL_BYTES
     call = module.call
+    out = []
     for i in range(n):
-        for j, name in enumerate(fns):
+        for name in fns:
             try:
-                out[i, j] = call(name, ee[i], kp[i], grasp_table=table, time_limit=time_limit,
-                                 max_events=max_events or DEFAULT_MAX_EVENTS, max_bytes=max_bytes or G.MAX_CALL_BYTES,
-                                 deadline=deadline)
+                out.append(call(name, ee[i], kp[i], grasp_table=table, time_limit=time_limit, max_events=events,
+                                max_bytes=nbytes, deadline=deadline))
             except ConstraintCallError as exc:
                 return _error(exc, sample=i)
             except Exception as exc:  # noqa: BLE001 - never let the loop die on a guard bug
                 return _error(ConstraintCallError(name, None, f"{type(exc).__name__}: {exc}"), sample=i)
-    return b"V" + out.astype("<f8").tobytes()
+    return b"V" + struct.pack(f"<{len(out)}d", *out)
 
 
 if __name__ == "__main__":  # pragma: no cover - started by isolation.py
