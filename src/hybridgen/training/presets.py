@@ -9,9 +9,13 @@ generated configs; the BC-Transformer's context is robomimic's 10 frames. Note: 
 BC-RNN "operated in an open-loop fashion"; robomimic's ``rnn.open_loop`` (a one-observation RNN)
 is ``False`` in MimicGen's configs, and so it is here.
 
-``cpu`` presets are budgets for this 2-core machine, not the paper's numbers: the BC-RNN one
-(LSTM 2 x 400, 300 epochs of 100 steps, batch 16) trains a low-dim square_d0 policy in about
-30 minutes (see ``hybridgen.training`` docs / README for the measured speed).
+``cpu`` presets are budgets for a 2-core machine, not the paper's numbers. The BC-RNN one is the
+robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5 modes, horizon 10, Adam 1e-4) cut
+from 2000 to 150 epochs of 100 steps (15k gradient steps). Its speed depends on what else runs:
+~10 steps/s on an idle 2-core machine (robomimic's notes for this network), 2.5-4 steps/s measured
+here beside other jobs (one torch thread), i.e. 25 minutes to an hour. The paper's batch of 16 was
+tried first: 150 epochs of it (24k samples/epoch less) left a policy on 110 scripted square_d0
+demos at 0/10 successes.
 """
 
 from __future__ import annotations
@@ -256,7 +260,8 @@ _PRESETS: dict[tuple[str, str], Preset] = {
     ("paper", "bc_transformer"): BCTransformerPreset("paper"),
     ("paper", "diffusion_policy"): DiffusionPolicyPreset("paper"),
     # CPU budgets: same algorithms and heads, smaller networks and fewer epochs
-    ("cpu", "bc_rnn"): BCRNNPreset("cpu", rnn_hidden=400, epochs=300),
+    # robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5) with 150 epochs instead of 2000
+    ("cpu", "bc_rnn"): BCRNNPreset("cpu", rnn_hidden=400, batch_size=100, epochs=150),
     ("cpu", "bc_transformer"): BCTransformerPreset("cpu", layers=4, embed_dim=256, heads=4, batch_size=64, epochs=200),
     ("cpu", "diffusion_policy"): DiffusionPolicyPreset(
         "cpu", step_embed_dim=128, down_dims=(64, 128, 256), batch_size=64, epochs=200, scheduler="ddim",
