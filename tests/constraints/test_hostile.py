@@ -81,6 +81,11 @@ CASES: list[tuple[str, str, set[str]]] = [
     ("nested-comprehension", program("return sum([sum([np.ones(100).sum() for j in range(1000)]) for i in range(1000)])"),
      {"timeout"}),
     ("max-over-10-million", program("return max(range(10**7))"), {"size"}),
+    ("sum-of-a-million-arrays", program("return float(sum([np.zeros(1)] * 10**6)[0])"), {"size"}),
+    ("sum-onto-an-array", program("return float(sum(range(10**6), np.zeros(1000))[0])"), {"size"}),
+    ("max-of-a-million-arrays", program("return float(max([np.zeros(1)] * 10**6)[0])"), {"size"}),
+    ("slow-but-within-the-limit", program("x = 0.0\nfor i in range(10):\n    x = x + np.median(np.ones(10**6))\n"
+                                          "return x * 0.0"), {"slow"}),
     ("max-over-a-million-is-fine", program("return float(max(range(10**6))) * 0.0"), {"ACCEPT"}),
     # --- memory bombs, every allocation path
     ("ones-like-shape", program("return np.ones_like(keypoints, shape=(20000, 20000)).sum()"), {"size"}),
@@ -293,3 +298,22 @@ def test_each_call_error_is_typed_with_function_and_line() -> None:
     err = info.value
     assert (err.function, err.line, err.rule) == ("stage1_subgoal_constraint1", 7, "runtime")
     assert "ZeroDivisionError" in str(err)
+
+
+def test_a_program_slow_only_at_run_time_is_quarantined() -> None:
+    """Within its time limit, but 50 ms+ of CPU a call outside the sample box: refused after MAX_SLOW_CALLS."""
+    from hybridgen.constraints.isolation import MAX_SLOW_CALLS
+
+    slow = "x = 0.0\nif keypoints[0][0] > 0.4:\n    for i in range(10):\n        x = x + np.median(np.ones(10**6))\n" \
+           "return x * 0.0"
+    prog = parse_program(program(slow))
+    c = prog.constraints[0]
+    kp = np.array([[0.5, 0.0, 0.3]])
+    t0 = time.perf_counter()
+    done = 0
+    with pytest.raises(ConstraintQuarantined):
+        for _ in range(10 * MAX_SLOW_CALLS):
+            assert c(np.zeros(3), kp) == 0.0
+            done += 1
+    assert done == MAX_SLOW_CALLS and "CPU" in prog.quarantined
+    assert time.perf_counter() - t0 < 30

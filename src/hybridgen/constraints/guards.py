@@ -33,6 +33,7 @@ MAX_RANGE = 1_000_000
 MAX_CALL_BYTES = 256 * 2**20  # memory one call may allocate in arrays and sequences, all together
 MAX_SVD_WORK = 20_000_000  # m * n * min(m, n) of a matrix norm that needs singular values
 MAX_MESSAGE = 400  # characters of an error message kept
+MAX_ARRAY_ITEMS = 100_000  # items min / max / sum may walk when they are arrays (one C loop, no time check)
 _I64_MIN, _I64_MAX = -(2**63), 2**63 - 1
 
 
@@ -399,12 +400,21 @@ def _checked_iterable(fn: Callable, name: str) -> Callable:
         for a in args[:1]:
             if isinstance(a, range) and len(a) > MAX_RANGE:
                 raise GuardError("size", f"{name}() over {len(a)} items (limit {MAX_RANGE})")
-            if isinstance(a, (list, tuple)) and _size(a) > MAX_ELEMENTS:
-                raise GuardError("size", f"{name}() over more than {MAX_ELEMENTS} elements")
+            if isinstance(a, (list, tuple)):
+                if _size(a) > MAX_ELEMENTS:
+                    raise GuardError("size", f"{name}() over more than {MAX_ELEMENTS} elements")
+                # one uninterruptible C loop: a million array additions / comparisons take seconds
+                if len(a) > MAX_ARRAY_ITEMS and any(type(v) is not float and type(v) is not int for v in a):
+                    raise GuardError("size", f"{name}() over {len(a)} items that are not plain numbers "
+                                     f"(limit {MAX_ARRAY_ITEMS})")
         if name == "sum":
             start = args[1] if len(args) > 1 else kwargs.get("start", 0)
             if not isinstance(start, (int, float, np.ndarray, np.generic)) or isinstance(start, bool):
                 raise GuardError("size", "sum() start must be a number or an array")
+            first = args[0] if args else None
+            if isinstance(start, (np.ndarray, np.generic)) and isinstance(first, (list, tuple, range)) \
+                    and len(first) * max(_size(start), 1) > MAX_ELEMENTS and len(first) > MAX_ARRAY_ITEMS:
+                raise GuardError("size", f"sum() of {len(first)} items onto an array (limit {MAX_ARRAY_ITEMS})")
         return charge(fn(*args, **kwargs))
 
     wrapper.__name__ = name

@@ -20,7 +20,9 @@ Process model (see ``worker.py`` for the other side):
 Every failure is a :class:`~hybridgen.errors.ConstraintError` naming the function and
 line (a killed worker's line comes from its faulthandler traceback). A worker that dies
 is started again for the next call; a program that used up ``MAX_STRIKES`` (its worker
-killed, or a time / memory limit hit) is **quarantined**: every later call raises
+killed, or a time / memory limit hit), or made ``MAX_SLOW_CALLS`` calls over
+``SLOW_CALL_CPU`` of CPU each (within its limit, but a planner makes thousands), is
+**quarantined**: every later call raises
 :class:`ConstraintQuarantined` at once, so a planner that keeps calling it still finishes
 quickly.
 """
@@ -51,7 +53,7 @@ from . import guards as G
 from .analysis import ProgramSpec
 from .errors import ConstraintCallError, ConstraintQuarantined, ConstraintRuleError, ConstraintTimeout
 from .sandbox import DEFAULT_MAX_EVENTS, DEFAULT_TIME_LIMIT, FILENAME
-from .worker import CALL_HEADER, ZYGOTE_MSG, index_bytes
+from .worker import CALL_HEADER, SLOW_CALL_CPU, ZYGOTE_MSG, index_bytes
 
 GRACE = 0.5  # s the watchdog waits beyond a request's own limit
 LOAD_WALL = 2.5  # s for the worker to check and describe a program
@@ -59,6 +61,7 @@ SAMPLE_BUDGET = 5.0  # s for all sample calls of one program together
 START_TIMEOUT = 60.0  # s for the zygote to start (an interpreter + numpy on a busy machine)
 MAX_LIVE = 16  # worker processes alive at once (per calling process)
 MAX_STRIKES = 2  # kills / limit hits before a program is quarantined
+MAX_SLOW_CALLS = 20  # calls over SLOW_CALL_CPU of CPU before a program is quarantined
 MAX_REPLY = 8 * 2**20
 MAX_KEYPOINTS = 4096  # keypoints one call may send
 BATCH_CALLS_LIMIT = 5  # a batch may take this many per-call time limits in total
@@ -399,7 +402,7 @@ class WorkerModule:
         self._index = {n: i for i, n in enumerate(self.names)}
         self._lock = threading.RLock()
         self._holder: list[_Process | None] = [proc]
-        self.strikes = self.deaths = self.restarts = self.calls = 0
+        self.strikes = self.deaths = self.restarts = self.calls = self.slow_calls = 0
         self.quarantined: str | None = None
         weakref.finalize(self, _close_holder, self._holder)
         weakref.finalize(self, _forget, id(self))
@@ -517,9 +520,12 @@ class WorkerModule:
                 self._died(proc, names, killed=True, limit=batch_limit)
             except (_Dead, _Protocol):
                 self._died(proc, names, killed=False, limit=batch_limit)
-            if reply[:1] == b"V" and len(reply) == 1 + 8 * n * m:
-                values = np.frombuffer(reply, dtype="<f8", offset=1)
+            if reply[:1] == b"V" and len(reply) == 5 + 8 * n * m:
+                values = np.frombuffer(reply, dtype="<f8", count=n * m, offset=1)
                 if np.isfinite(values).all():  # the worker checked; a process that ran model code is not believed
+                    slow = int.from_bytes(reply[-4:], "little")
+                    if slow:
+                        self._slow(slow)
                     return values.reshape(n, m).copy()
             if reply[:1] == b"V":
                 self._died(proc, names, killed=True, limit=batch_limit)
@@ -527,6 +533,14 @@ class WorkerModule:
             if getattr(exc, "rule", None) in LIMIT_RULES:
                 self._strike(f"{exc}")
             raise exc
+
+    def _slow(self, count: int) -> None:
+        """Calls that each used over SLOW_CALL_CPU of CPU: a program making many stalls a run; refuse it."""
+        self.slow_calls += count
+        if self.slow_calls >= MAX_SLOW_CALLS and self.quarantined is None:
+            self.quarantined = (f"{self.slow_calls} calls each used over {SLOW_CALL_CPU:g} s of CPU "
+                                "(a planner makes thousands)")
+            _close_holder(self._holder)
 
     def _strike(self, reason: str) -> None:
         self.strikes += 1

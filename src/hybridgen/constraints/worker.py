@@ -21,7 +21,11 @@ name the function and line a killed call was in.
 Worker frames (both ways): 4-byte little-endian length + payload. Requests:
 
     L json      check + compile a program (+ the sample calls) -> S spec, then K costs | E error
-    C binary    evaluate functions on n samples                 -> V float64 values | E error
+    C binary    evaluate functions on n samples                 -> V float64 values + u32 slow calls | E error
+
+A sample call over ``SLOW_CALL_CPU`` of CPU rejects the program (rule 'slow'); at run time
+such calls are counted in the reply and the calling side quarantines a program that makes
+``MAX_SLOW_CALLS`` of them.
 
 Errors are JSON ``{"kind", "function", "line", "rule", "detail"}``; every string in them
 is printable ASCII and short.
@@ -61,6 +65,7 @@ def index_bytes(idx: list[int]) -> bytes:
     return struct.pack(f"<{len(idx) + pad}H", *idx, *([0] * pad))
 ZYGOTE_MSG = struct.Struct("<ci")
 MAX_REQUEST = 64 * 2**20
+SLOW_CALL_CPU = 0.05  # s of CPU one call may take and still count as usable (a planner makes thousands)
 
 
 # ----------------------------------------------------------------------------- zygote
@@ -393,10 +398,18 @@ def _load(req: dict) -> tuple[SandboxModule | None, list[str]]:
                     _write(_error(ConstraintCallError(name, None, f"the sample calls took over {budget:g} s in "
                                                       "total", "timeout")))
                     return None, []
+                where = f"keypoint sample {si + 1} of {len(samples)}, {label}"
+                c0 = time.process_time()
                 try:
                     cost = module.call(name, ee, kp, grasp_table=table, time_limit=time_limit, deadline=deadline)
                 except ConstraintCallError as exc:
-                    _write(_error(exc, sample=f"keypoint sample {si + 1} of {len(samples)}, {label}"))
+                    _write(_error(exc, sample=where))
+                    return None, []
+                cpu = time.process_time() - c0
+                if cpu > SLOW_CALL_CPU:
+                    _write(_error(ConstraintCallError(name, module.lines.get(name), f"one call used {cpu:.3f} s of CPU "
+                                                      f"(limit {SLOW_CALL_CPU:g} s: a planner makes thousands)",
+                                                      "slow"), sample=where))
                     return None, []
                 calls += 1
                 costs.setdefault(name, cost)
@@ -419,10 +432,11 @@ def _call(module: SandboxModule | None, names: list[str], body: bytes) -> bytes:
     _cpu_budget(batch_limit + 1.0)
     deadline = time.perf_counter() + batch_limit
     events, nbytes = max_events or DEFAULT_MAX_EVENTS, max_bytes or G.MAX_CALL_BYTES
-    call = module.call
-    out = []
+    call, clock = module.call, time.process_time
+    out, slow = [], 0
     for i in range(n):
         for name in fns:
+            c0 = clock()
             try:
                 out.append(call(name, ee[i], kp[i], grasp_table=table, time_limit=time_limit, max_events=events,
                                 max_bytes=nbytes, deadline=deadline))
@@ -430,7 +444,9 @@ def _call(module: SandboxModule | None, names: list[str], body: bytes) -> bytes:
                 return _error(exc, sample=i)
             except Exception as exc:  # noqa: BLE001 - never let the loop die on a guard bug
                 return _error(ConstraintCallError(name, None, f"{type(exc).__name__}: {exc}"), sample=i)
-    return b"V" + struct.pack(f"<{len(out)}d", *out)
+            if clock() - c0 > SLOW_CALL_CPU:
+                slow += 1
+    return b"V" + struct.pack(f"<{len(out)}dI", *out, slow)
 
 
 if __name__ == "__main__":  # pragma: no cover - started by isolation.py
