@@ -520,6 +520,11 @@ class WorkerModule:
                 self._died(proc, names, killed=True, limit=batch_limit)
             except (_Dead, _Protocol):
                 self._died(proc, names, killed=False, limit=batch_limit)
+            except BaseException:  # interrupted (KeyboardInterrupt...): its late reply must not answer the next call
+                proc.kill()
+                proc.close()
+                self._holder[0] = None
+                raise
             if reply[:1] == b"V" and len(reply) == 5 + 8 * n * m:
                 values = np.frombuffer(reply, dtype="<f8", count=n * m, offset=1)
                 if np.isfinite(values).all():  # the worker checked; a process that ran model code is not believed
@@ -586,12 +591,16 @@ def load(code: str, source: str, *, num_keypoints: int | None = None, time_limit
         why = "the sandbox process did not finish in time" if isinstance(exc, _Late) else _describe_status(status)[1]
         raise ConstraintRuleError("sandbox", f"the program could not be checked: {why}",
                                   None, None, source) from None
+    except BaseException:
+        proc.kill()
+        proc.close()
+        raise
     if first[:1] != b"S":
         proc.close()
         raise _decode_error(first, source)
     try:
         spec = ProgramSpec.from_json(json.loads(first[1:]), source)
-    except ValueError:
+    except (ValueError, RecursionError, ConstraintRuleError):
         proc.kill()
         proc.close()
         raise ConstraintRuleError("sandbox", "malformed program description from the sandbox process", None,
@@ -603,6 +612,10 @@ def load(code: str, source: str, *, num_keypoints: int | None = None, time_limit
         module._died(proc, module.names or ["<program>"], killed=True, limit=budget)
     except (_Dead, _Protocol):
         module._died(proc, module.names or ["<program>"], killed=False, limit=budget)
+    except BaseException:
+        proc.kill()
+        module.close()
+        raise
     if second[:1] != b"K":
         module.close()
         raise _decode_error(second, source)
