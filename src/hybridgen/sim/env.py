@@ -20,12 +20,14 @@ import numpy as np  # noqa: E402
 from .. import geometry as G  # noqa: E402
 from ..errors import SimError  # noqa: E402
 from ..tasks import TaskSpec, get_task  # noqa: E402
+from . import legacy  # noqa: E402
 from .checks import get_check  # noqa: E402
 from .state import SimState  # noqa: E402
 
 CONTROL_FREQ = 20
 ROBOMIMIC_ROBOSUITE_TYPE = 1  # robomimic EnvType.ROBOSUITE_TYPE
 LOW_DIM_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "object")
+_log = logging.getLogger("hybridgen.sim")
 
 
 class _ImportNotices(logging.Filter):
@@ -134,6 +136,10 @@ class SimEnv:
         self._obs: dict = self.env.reset()
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._xml: str | None = None
+        self._base_xml: str | None = None  # captured before the first stored model replaces ours
+        self._resolved: dict[str, str] = {}  # stored XML that did not load -> what was loaded instead
+        self._foreign_models: dict[str, bool] = {}  # stored XML -> its mapped 1.4 model was loaded
+        self._foreign = False  # the live model is a mapped 1.4 one: reset() returns to ours
         self._fixture_defaults = {
             name: (self.env.sim.model.body_pos[self._body(name)].copy(), self.env.sim.model.body_quat[self._body(name)].copy())
             for name in task.fixtures
@@ -204,6 +210,10 @@ class SimEnv:
                 break
         else:
             raise SimError(f"task {self.task.name}: no valid placement after 100 draws (min_separation too large?)")
+        if self._foreign:  # new scenes are this environment's, not a file's older robot model
+            self.env.reset_from_xml_string(self._base_xml)
+            self._foreign = False
+            self._renderers.clear()
         self._place_fixtures(fixtures)
         self._xml = None
         self._obs = self.env.reset()
@@ -314,14 +324,14 @@ class SimEnv:
         return self._xml
 
     def set_state(self, state: SimState, xml: bool = True) -> None:
-        """Restore a snapshot; reloads the model only when its XML differs from the live one."""
-        if xml and state.model_xml and state.model_xml != self.model_xml():
-            try:
-                self.env.reset_from_xml_string(_fix_asset_paths(state.model_xml))
-            except Exception as exc:  # noqa: BLE001 - MuJoCo's XML errors come in many types
-                raise SimError(f"cannot load the stored model XML into {self.task.env_name}: {exc}") from exc
-            self._xml = state.model_xml
-            self._renderers.clear()
+        """Restore a snapshot; reloads the model only when its XML differs from the live one.
+
+        A stored model that does not load here (robosuite 1.2-1.4 files) is mapped to 1.5's names,
+        or else the scene is rebuilt from this environment (see :meth:`_load_foreign`).
+        """
+        if xml and state.model_xml and self._resolved.get(state.model_xml, state.model_xml) != self.model_xml():
+            self._load_model(state.model_xml, len(state.flat))
+        self._check_state_size(len(state.flat))
         self.env.sim.reset()
         self.env.sim.set_state_from_flattened(np.asarray(state.flat))
         if state.physics is not None:
@@ -329,6 +339,76 @@ class SimEnv:
         self.env.sim.forward()
         self._reset_controllers(state.controller)
         self._obs = self.env._get_observations(force_update=True)
+
+    def _load_model(self, stored: str, flat_len: int) -> None:
+        """Load a stored model: as written, or (once per XML) mapped or rebuilt, then cached."""
+        if self._base_xml is None:
+            self._base_xml = self.model_xml()  # this environment's own model, for rebuilds
+        target = self._resolved.get(stored, stored)
+        try:
+            self.env.reset_from_xml_string(_fix_asset_paths(target))
+            self._xml = target
+            self._foreign = self._foreign_models.get(stored, False)
+        except Exception as exc:  # noqa: BLE001 - MuJoCo's XML errors come in many types
+            if stored in self._resolved:
+                raise SimError(f"cannot reload the model resolved for a stored XML into {self.task.env_name}: {exc}") from exc
+            self._load_foreign(stored, flat_len, exc)
+        self._renderers.clear()
+
+    def _load_foreign(self, stored: str, flat_len: int, error: Exception) -> None:
+        """A stored model that does not load as written (robosuite 1.2-1.4 files).
+
+        First robosuite 1.4's names and asset folders mapped to 1.5's (the file's own model);
+        where that does not load, the scene rebuilt from this environment with the stored fixture
+        poses. Either way the stored states must fit: same state size, same objects in order.
+        """
+        up = legacy.upgrade_model_xml(stored)
+        if up.changes:
+            try:
+                self.env.reset_from_xml_string(_fix_asset_paths(up.xml))
+                self._xml, self._foreign = up.xml, True
+                self._check_foreign(up.xml, flat_len)
+                self._resolved[stored], self._foreign_models[stored] = up.xml, True
+                _log.info("stored model loaded with robosuite 1.4 names mapped: %s", "; ".join(up.changes))
+                return
+            except SimError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - still not loadable: rebuild below
+                error = exc
+        self._rebuild(up.xml)
+        self._check_foreign(up.xml, flat_len)
+        self._resolved[stored], self._foreign_models[stored], self._foreign = self.model_xml(), False, False
+        _log.info("stored model does not load into robosuite %s (%s); scene rebuilt from %s",
+                  _robosuite_version(), str(error).splitlines()[0][:200], self.task.env_name)
+
+    def _rebuild(self, stored: str) -> None:
+        """This environment's own model, with the fixture (and removed-body) poses of ``stored``."""
+        self.env.reset_from_xml_string(self._base_xml)
+        model = self.mj_model
+        for name in (*self.task.fixtures, *self.task.removed):
+            body = self.task.objects.get(name, name)
+            pose = legacy.body_pose(stored, body)
+            if pose is None:
+                raise SimError(f"the stored model has no body {body!r}; {self.task.name} places it per scene")
+            model.body_pos[self._body(name)], model.body_quat[self._body(name)] = pose
+        self.env.sim.forward()
+        self._xml = None
+
+    def _check_foreign(self, stored: str, flat_len: int) -> None:
+        """The stored states fit: the objects of this environment, in its order, and the loaded state size."""
+        problem = legacy.object_mismatch(legacy.free_bodies(stored), legacy.free_bodies(self._base_xml))
+        if problem:
+            raise SimError(f"{problem} ({self.task.env_name}, task {self.task.name})")
+        self._check_state_size(flat_len)
+
+    def _check_state_size(self, flat_len: int) -> None:
+        model = self.mj_model
+        need = 1 + model.nq + model.nv
+        if flat_len != need:
+            raise SimError(
+                f"a stored state has {flat_len} numbers; {self.task.env_name} in robosuite {_robosuite_version()} "
+                f"has {need} (time 1 + qpos {model.nq} + qvel {model.nv})"
+            )
 
     def _reset_controllers(self, memory: np.ndarray | None = None) -> None:
         """Controller memory (the gripper's integrated command, OSC goals) as at an episode start.
