@@ -200,34 +200,45 @@ class SourceDemo:
 
 
 def load_sources(path: str | os.PathLike) -> list[SourceDemo]:
-    """Every demo of a file that has the per-step record (``hybridgen prepare`` adds it)."""
-    out = []
-    with h5py.File(path, "r") as f:
+    """Every demo of a file that has the per-step record (``hybridgen prepare`` adds it).
+
+    Our files and MimicGen's (prepared sources and generated datasets) carry the same
+    ``datagen_info``; MimicGen's lack ``rewards`` / ``dones``, which generation does not read.
+    """
+    with open_dataset(path) as f:
         if "data" not in f:
             raise DatasetError(f"{path}: no 'data' group (not a robomimic dataset)")
-        for name in demo_names(f):
-            g = f["data"][name]
-            if "datagen_info" not in g:
-                raise DatasetError(f"{path}: data/{name} has no datagen_info; run `hybridgen prepare` on it first")
-            dg = g["datagen_info"]
-            extra = {k: dg[k][()] for k in dg.keys() if k not in REQUIRED_DATAGEN_KEYS}
-            out.append(
-                SourceDemo(
-                    name=name,
-                    actions=g["actions"][()],
-                    states=g["states"][()],
-                    model_xml=_attr_str(g.attrs["model_file"]),
-                    eef_pose=dg["eef_pose"][()],
-                    target_pose=dg["target_pose"][()],
-                    gripper_action=dg["gripper_action"][()],
-                    object_poses={k: dg["object_poses"][k][()] for k in dg["object_poses"]},
-                    signals={k: dg["subtask_term_signals"][k][()] for k in dg["subtask_term_signals"]},
-                    extra=extra,
-                )
-            )
+        out = [_source_demo(path, name, f["data"][name]) for name in demo_names(f)]
     if not out:
         raise DatasetError(f"{path}: holds no demos")
     return out
+
+
+_SOURCE_HINT = "`hybridgen generate` and `analyze` read it; run `hybridgen prepare` on the file first to add it"
+
+
+def _source_demo(path, name: str, g: h5py.Group) -> SourceDemo:
+    """One demo's arrays as generation reads them, or DatasetError naming the key that is missing."""
+    for key in ("actions", "states", "datagen_info", *(f"datagen_info/{k}" for k in REQUIRED_DATAGEN_KEYS)):
+        if key not in g:
+            raise DatasetError(f"{path}: data/{name}/{key}: missing; {_SOURCE_HINT}")
+    dg = g["datagen_info"]
+    n = len(g["actions"])
+    extra = {k: dg[k][()] for k in dg.keys() if k not in REQUIRED_DATAGEN_KEYS and isinstance(dg[k], h5py.Dataset)}
+    return SourceDemo(
+        name=name,
+        actions=g["actions"][()],
+        states=g["states"][()],
+        model_xml=_attr_str(g.attrs.get("model_file", "")),
+        eef_pose=dg["eef_pose"][()],
+        target_pose=dg["target_pose"][()],
+        gripper_action=np.asarray(dg["gripper_action"][()], dtype=np.float64).reshape(n, -1),
+        object_poses={k: dg["object_poses"][k][()] for k in dg["object_poses"]},
+        # MimicGen stores a signal as ints or floats, (T,) or (T, 1); ours are (T,) int64
+        signals={k: np.asarray(dg["subtask_term_signals"][k][()]).reshape(n).astype(np.int64)
+                 for k in dg["subtask_term_signals"]},
+        extra=extra,
+    )
 
 
 def read_env_args(path: str | os.PathLike) -> dict:

@@ -1,4 +1,11 @@
-"""Check a file against the dataset contract (see :mod:`hybridgen.dataset.hdf5`) and summarise it."""
+"""Check a file against the dataset contract (see :mod:`hybridgen.dataset.hdf5`) and summarise it.
+
+Two levels, because files come from elsewhere (robomimic's releases, MimicGen, teleoperation,
+robosuite 1.2-1.4): what robomimic itself requires (``data``, ``env_args``, per demo
+``num_samples`` and ``actions``) is an error when missing, as is anything present but malformed;
+what only some commands need (``states``, ``rewards``/``dones``, ``obs``, ``datagen_info``) is
+reported per command, so a user learns which command needs which key and what adds it.
+"""
 
 from __future__ import annotations
 
@@ -10,9 +17,35 @@ import h5py
 import numpy as np
 
 from ..errors import DatasetError
-from .hdf5 import REQUIRED_DATAGEN_KEYS, REQUIRED_DEMO_KEYS, REQUIRED_OBS_KEYS, _attr_str, demo_names, open_dataset
+from .hdf5 import REQUIRED_DATAGEN_KEYS, REQUIRED_OBS_KEYS, _attr_str, demo_names, open_dataset
 
 _OBS_DIMS = {"robot0_eef_pos": 3, "robot0_eef_quat": 4, "robot0_gripper_qpos": 2}
+_DATAGEN = tuple(f"datagen_info/{k}" for k in REQUIRED_DATAGEN_KEYS)
+_OBS = tuple(f"obs/{k}" for k in REQUIRED_OBS_KEYS)
+# robomimic reads these when present (``rewards``/``dones`` are optional dataset keys there)
+OPTIONAL_KEYS = ("states", "rewards", "dones", "obs", "model_file")
+# what each command reads from every demo, beyond robomimic's required keys
+COMMAND_NEEDS: dict[str, tuple[str, ...]] = {
+    "prepare": ("states",),
+    "replay": ("states",),
+    "generate": ("states", *_DATAGEN),
+    "analyze": ("states", *_DATAGEN),
+    "train": ("rewards", "dones", *_OBS),
+}
+_ADDED_BY_PREPARE = "`hybridgen prepare` adds the per-step record: datagen_info, obs, rewards, dones"
+
+
+def robosuite_version(f: h5py.File) -> str | None:
+    """The robosuite a file was recorded with: ``env_args['env_version']`` or robosuite's ``repository_version``."""
+    data = f.get("data")
+    if data is None:
+        return None
+    try:
+        version = json.loads(_attr_str(data.attrs.get("env_args", "{}"))).get("env_version")
+    except (json.JSONDecodeError, AttributeError):
+        version = None
+    version = version or data.attrs.get("repository_version")
+    return _attr_str(version) if version else None
 
 
 @dataclass
@@ -26,6 +59,9 @@ class Summary:
     datagen_keys: list[str]
     masks: dict[str, int]
     labels: dict[str, int] = field(default_factory=dict)
+    robosuite: str | None = None
+    missing: dict[str, int] = field(default_factory=dict)  # optional key -> demos without it
+    needs: dict[str, list[str]] = field(default_factory=dict)  # command -> keys some demo lacks ([]: ready)
 
     def text(self) -> str:
         lens = np.array(self.lengths) if self.lengths else np.zeros(1)
@@ -42,7 +78,33 @@ class Summary:
             total = sum(self.labels.values())
             share = ", ".join(f"{k}={v} ({100 * v / total:.0f}%)" for k, v in sorted(self.labels.items()))
             lines.append(f"  pose labels: {share}")
+        lines.append(f"  robosuite: {self.robosuite or 'unknown (no env_args env_version / repository_version)'}")
+        if self.missing:
+            lines.append("  robomimic optional keys missing (reported, not errors): "
+                         + ", ".join(f"{k} ({n} demos)" for k, n in self.missing.items()))
+        lines += [f"  {line}" for line in self.command_lines()]
         return "\n".join(lines)
+
+    def command_lines(self) -> list[str]:
+        """Which commands the file is ready for; for each other one, the keys it needs and what adds them."""
+        ready = [cmd for cmd, keys in self.needs.items() if not keys]
+        out = [f"ready for: {', '.join(ready) or '(no command)'}"]
+        for cmd, keys in self.needs.items():
+            if keys:
+                hint = "" if cmd in ("prepare", "replay") else f"; {_ADDED_BY_PREPARE}"
+                out.append(f"hybridgen {cmd} needs {_short(keys)}{hint}")
+        return out
+
+
+def _short(keys: list[str]) -> str:
+    """Keys as a list, a group named once where every key of it is missing (``datagen_info``)."""
+    out: list[str] = []
+    for key in keys:
+        group = next((g for g in (_DATAGEN, _OBS) if key in g and all(k in keys for k in g)), None)
+        name = key if group is None else key.split("/")[0]
+        if name not in out:
+            out.append(name)
+    return ", ".join(out)
 
 
 def _fail(path, where: str, problem: str) -> None:
@@ -50,7 +112,12 @@ def _fail(path, where: str, problem: str) -> None:
 
 
 def validate(path: str | os.PathLike, require_datagen: bool = True) -> Summary:
-    """Raise :class:`DatasetError` naming demo, key and problem; else return a summary."""
+    """Raise :class:`DatasetError` naming demo, key and problem; else return a summary.
+
+    ``require_datagen`` checks the whole contract of a file this tool writes (``datagen_info``
+    and the low-dim ``obs``); without it only robomimic's required keys are, and the rest is
+    reported per command in the summary. Missing ``rewards``/``dones`` are never errors.
+    """
     with open_dataset(path) as f:
         if "data" not in f:
             _fail(path, "/", "missing group 'data'")
@@ -61,21 +128,48 @@ def validate(path: str | os.PathLike, require_datagen: bool = True) -> Summary:
         labels: dict[str, int] = {}
         obs_keys: set[str] = set()
         dg_keys: set[str] = set()
+        missing: dict[str, int] = {}
+        lacking: set[str] = set()
         for name in names:
-            n, ok, obs, dgk, lab = _check_demo(path, name, data[name], require_datagen)
-            lengths.append(n)
-            successes += ok
-            total += n
-            obs_keys |= obs
-            dg_keys |= dgk
-            for k, v in lab.items():
+            d = _check_demo(path, name, data[name], require_datagen)
+            lengths.append(d.n)
+            successes += d.ok
+            total += d.n
+            obs_keys |= d.obs
+            dg_keys |= d.datagen
+            lacking |= d.lacking
+            for k in d.missing:
+                missing[k] = missing.get(k, 0) + 1
+            for k, v in d.labels.items():
                 labels[k] = labels.get(k, 0) + v
         if "total" not in data.attrs:
             _fail(path, "data", "missing attribute 'total'")
         if int(data.attrs["total"]) != total:
             _fail(path, "data.attrs['total']", f"is {int(data.attrs['total'])} but the demos hold {total} samples")
         masks = _check_masks(path, f, set(names))
-    return Summary(str(path), env_name, len(names), lengths, successes, sorted(obs_keys), sorted(dg_keys), masks, labels)
+        version = robosuite_version(f)
+    needs = {cmd: [k for k in keys if k in lacking] for cmd, keys in COMMAND_NEEDS.items()}
+    return Summary(str(path), env_name, len(names), lengths, successes, sorted(obs_keys), sorted(dg_keys), masks, labels,
+                   version, {k: missing[k] for k in OPTIONAL_KEYS if k in missing}, needs)
+
+
+def inspect(path: str | os.PathLike) -> Summary:
+    """What ``hybridgen inspect`` shows: robomimic's requirements checked, every command's needs reported."""
+    return validate(path, require_datagen=False)
+
+
+def require(path: str | os.PathLike, command: str) -> Summary:
+    """The file's summary, or DatasetError naming the first key ``command`` needs that a demo lacks."""
+    if command not in COMMAND_NEEDS:
+        raise DatasetError(f"unknown command {command!r}; expected one of {sorted(COMMAND_NEEDS)}")
+    summary = inspect(path)
+    keys = summary.needs[command]
+    if keys:
+        with open_dataset(path) as f:
+            demo = next(n for n in demo_names(f) if keys[0] not in f["data"][n])
+        hint = "" if command in ("prepare", "replay") else f" ({_ADDED_BY_PREPARE})"
+        raise DatasetError(f"{path}: data/{demo}/{keys[0]}: missing; `hybridgen {command}` needs it{hint}")
+    return summary
 
 
 def _check_env_args(path, data: h5py.Group) -> str:
@@ -91,28 +185,52 @@ def _check_env_args(path, data: h5py.Group) -> str:
     return str(env_args["env_name"])
 
 
-def _check_demo(path, name: str, g: h5py.Group, require_datagen: bool):
+@dataclass
+class _Demo:
+    n: int
+    ok: bool
+    obs: set[str]
+    datagen: set[str]
+    labels: dict[str, int]
+    missing: list[str]  # robomimic-optional keys this demo lacks
+    lacking: set[str]  # command keys (COMMAND_NEEDS) this demo lacks
+
+
+def _check_demo(path, name: str, g: h5py.Group, require_datagen: bool) -> _Demo:
     where = f"data/{name}"
-    for attr in ("num_samples", "model_file"):
+    for attr in ("num_samples", "model_file") if require_datagen else ("num_samples",):
         if attr not in g.attrs:
             _fail(path, where, f"missing attribute '{attr}'")
     n = int(g.attrs["num_samples"])
     if n <= 0:
         _fail(path, where, f"num_samples is {n}; expected > 0")
-    for key in REQUIRED_DEMO_KEYS:
-        if key not in g:
-            _fail(path, f"{where}/{key}", "missing dataset")
-        if g[key].shape[0] != n:
+    if "actions" not in g:
+        _fail(path, f"{where}/actions", "missing dataset")
+    for key in ("actions", "states", "rewards", "dones"):
+        if key in g and g[key].shape[0] != n:
             _fail(path, f"{where}/{key}", f"has {g[key].shape[0]} rows; num_samples is {n}")
     if g["actions"].ndim != 2 or g["actions"].shape[1] != 7:
         _fail(path, f"{where}/actions", f"shape {g['actions'].shape}; expected ({n}, 7)")
     if not np.all(np.isfinite(g["actions"][()])):
         _fail(path, f"{where}/actions", "contains NaN or inf")
+    missing = [k for k in OPTIONAL_KEYS if (k not in g.attrs if k == "model_file" else k not in g)]
+    obs = _check_obs(path, where, g, n, require_datagen)
+    dg_keys, labels = _check_datagen(path, where, g, n, require_datagen)
+    lacking = {k for keys in COMMAND_NEEDS.values() for k in keys if k not in g}
+    ok = any(k in g and g[k][-1] > 0 for k in ("rewards", "dones"))
+    return _Demo(n, ok, obs, dg_keys, labels, missing, lacking)
+
+
+def _check_obs(path, where: str, g: h5py.Group, n: int, required: bool) -> set[str]:
     if "obs" not in g:
-        _fail(path, f"{where}/obs", "missing group")
+        if required:
+            _fail(path, f"{where}/obs", "missing group (run `hybridgen prepare` to add the per-step record)")
+        return set()
     for key in REQUIRED_OBS_KEYS:
         if key not in g["obs"]:
-            _fail(path, f"{where}/obs/{key}", "missing dataset")
+            if required:
+                _fail(path, f"{where}/obs/{key}", "missing dataset (run `hybridgen prepare` to add the per-step record)")
+            continue
         ds = g["obs"][key]
         if ds.shape[0] != n:
             _fail(path, f"{where}/obs/{key}", f"has {ds.shape[0]} rows; num_samples is {n}")
@@ -123,9 +241,7 @@ def _check_demo(path, name: str, g: h5py.Group, require_datagen: bool):
             ds = g["obs"][key]
             if ds.dtype != np.uint8 or ds.ndim != 4 or ds.shape[0] != n or ds.shape[3] != 3:
                 _fail(path, f"{where}/obs/{key}", f"shape {ds.shape} dtype {ds.dtype}; expected ({n}, H, W, 3) uint8")
-    dg_keys, labels = _check_datagen(path, where, g, n, require_datagen)
-    ok = bool(g["rewards"][-1] > 0 or g["dones"][-1] > 0)
-    return n, ok, set(g["obs"].keys()), dg_keys, labels
+    return set(g["obs"].keys())
 
 
 def _check_datagen(path, where: str, g: h5py.Group, n: int, required: bool):
@@ -135,16 +251,18 @@ def _check_datagen(path, where: str, g: h5py.Group, n: int, required: bool):
         return set(), {}
     dg = g["datagen_info"]
     for key in REQUIRED_DATAGEN_KEYS:
-        if key not in dg:
+        if key not in dg and required:
             _fail(path, f"{where}/datagen_info/{key}", "missing")
     for key in ("eef_pose", "target_pose"):
-        if dg[key].shape != (n, 4, 4):
+        if key in dg and dg[key].shape != (n, 4, 4):
             _fail(path, f"{where}/datagen_info/{key}", f"shape {dg[key].shape}; expected ({n}, 4, 4)")
-    for obj in dg["object_poses"]:
+    if "gripper_action" in dg and dg["gripper_action"].shape[0] != n:
+        _fail(path, f"{where}/datagen_info/gripper_action", f"shape {dg['gripper_action'].shape}; expected ({n}, 1)")
+    for obj in dg.get("object_poses", {}):
         if dg["object_poses"][obj].shape != (n, 4, 4):
             _fail(path, f"{where}/datagen_info/object_poses/{obj}", f"shape {dg['object_poses'][obj].shape}; expected ({n}, 4, 4)")
-    for sig in dg["subtask_term_signals"]:
-        if dg["subtask_term_signals"][sig].shape != (n,):
+    for sig in dg.get("subtask_term_signals", {}):
+        if dg["subtask_term_signals"][sig].shape not in ((n,), (n, 1)):
             _fail(path, f"{where}/datagen_info/subtask_term_signals/{sig}", f"shape {dg['subtask_term_signals'][sig].shape}; expected ({n},)")
     labels: dict[str, int] = {}
     if "pose_labels" in dg:
