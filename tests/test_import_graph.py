@@ -29,6 +29,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("planning",),
     ("generation",),
     ("training",),
+    ("report",),
     ("config",),
     ("cli",),
 ]
