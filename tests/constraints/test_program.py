@@ -126,3 +126,34 @@ def test_check_command_accepts_and_rejects(tmp_path: Path) -> None:
     out = io.StringIO()
     assert check_file(good, num_keypoints=3, out=out) == 1
     assert "keypoint 5" in out.getvalue()
+
+
+@pytest.mark.parametrize("body,expected", [
+    ("x = 0.0\nfor i in range(4, 6):\n    x = x + keypoints[i][0]\nreturn x", 5),
+    ("idx = 2 + 3\nreturn keypoints[idx][0]", 5),
+    ("return sum([keypoints[i][0] for i in [1, 7]])", 7),
+    ("return keypoints[2:9].sum()", 8),
+    ("return sum([keypoints[i + 1][0] for i in range(3)])", 3),
+    ("k = keypoints\nreturn k[4][0]", 4),
+    ("return keypoints[-1][0]", -1),
+    ("return sum([keypoints[i][0] for i in range(len(keypoints))])", -1),
+    ("return get_grasping_cost_by_keypoint_idx(2 * 3)", 6),
+    ("x = 0.0\nfor i in range(10, 0, -2):\n    x = x + keypoints[i][0]\nreturn x", 10),
+])
+def test_keypoint_use_is_bounded_through_loops_and_names(body: str, expected: int) -> None:
+    text = "num_stages = 1\ngrasp_keypoints = [-1]\nrelease_keypoints = [-1]\n" \
+           "def stage1_subgoal_constraint1(end_effector, keypoints):\n" + "".join(f"    {ln}\n" for ln in body.splitlines())
+    prog = parse_program(text)  # the sample calls have exactly as many keypoints as the program uses
+    assert prog.max_keypoint_index == expected
+    assert prog.sample_report["keypoints"] == max(expected + 1, 1)
+
+
+def test_loop_program_checks_with_exactly_its_keypoints(tmp_path: Path) -> None:
+    p = tmp_path / "loop.py"
+    p.write_text("num_stages = 1\ngrasp_keypoints = [-1]\nrelease_keypoints = [-1]\n"
+                 "def stage1_subgoal_constraint1(end_effector, keypoints):\n    x = 0.0\n"
+                 "    for i in range(4, 6):\n        x = x + keypoints[i][0]\n    return x\n")
+    out = io.StringIO()
+    assert check_file(p, num_keypoints=6, out=out) == 0, out.getvalue()
+    out = io.StringIO()
+    assert check_file(p, num_keypoints=5, out=out) == 1 and "keypoint 5" in out.getvalue()
