@@ -70,7 +70,7 @@ class Summary:
             f"  demos: {self.num_demos}   steps: {int(lens.sum())}   length min/mean/max: "
             f"{int(lens.min())}/{lens.mean():.1f}/{int(lens.max())}",
             f"  successful (final reward 1): {self.successes}/{self.num_demos}",
-            f"  obs: {', '.join(self.obs_keys)}",
+            f"  obs: {', '.join(self.obs_keys) or '(none)'}",
             f"  datagen_info: {', '.join(self.datagen_keys) or '(none)'}",
             f"  masks: {', '.join(f'{k}={v}' for k, v in self.masks.items()) or '(none)'}",
         ]

@@ -64,13 +64,17 @@ def upgrade_model_xml(xml: str) -> Upgrade:
                     elem.set(key, new + value[len(old):])
                     renamed[new] += 1
                     break
-    changes = [f"asset paths {a.strip('/').split('/')[-1]}/ -> {b.strip('/').split('/')[-1]}/ ({moved} files)"
-               for a, b in ASSET_DIRS if moved]
+    files = f"{moved} file{'s' * (moved != 1)}"
+    changes = [f"asset paths {_folder(a)}/ -> {_folder(b)}/ ({files})" for a, b in ASSET_DIRS if moved]
     changes += [f"names {old}* -> {new}* ({renamed[new]})" for old, new in NAME_PREFIXES if renamed[new]]
     changes += _add_sites(root)
     if not changes:
         return Upgrade(xml, ())
     return Upgrade(ET.tostring(root, encoding="unicode"), tuple(changes))
+
+
+def _folder(piece: str) -> str:
+    return piece.strip("/").split("/")[-1]
 
 
 def _upgrade_path(path: str) -> str:
