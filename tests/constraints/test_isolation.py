@@ -44,8 +44,8 @@ def test_worker_runs_under_os_limits() -> None:
     pid = worker_pid(prog)
     limits = Path(f"/proc/{pid}/limits").read_text()
     row = {ln[:26].strip(): ln[26:].split() for ln in limits.splitlines()[1:]}
-    assert int(row["Max address space"][0]) <= 1024 * 2**20
-    assert int(row["Max data size"][0]) <= 1024 * 2**20
+    assert int(row["Max address space"][0]) <= 512 * 2**20  # numpy and the interpreter included
+    assert int(row["Max data size"][0]) <= 512 * 2**20
     assert row["Max file size"][0] == "0" and row["Max core file size"][0] == "0"
     assert int(row["Max open files"][0]) <= 16 and row["Max processes"][0] == "0"
     assert row["Max cpu time"][0] != "unlimited"
