@@ -49,10 +49,12 @@ def _cmd_collect(args: argparse.Namespace) -> int:
 
     if os.path.exists(args.out):
         raise HybridGenError(f"{args.out} already exists; choose another --out")
+    cameras = _cameras(args.camera_obs)
     env = make_env(args.task)
     writer = DatasetWriter(args.out, env.env_args())
     t0 = time.perf_counter()
-    demos, stats = collect(env, args.n, seed=args.seed, max_attempts=args.max_attempts, on_demo=writer.add)
+    demos, stats = collect(env, args.n, seed=args.seed, max_attempts=args.max_attempts, on_demo=writer.add,
+                           cameras=cameras)
     writer.close()
     d = stats.as_dict()
     print(
@@ -134,15 +136,26 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if all(ok.values()) else 1
 
 
+def _cameras(size: int) -> tuple[tuple[str, int, int], ...]:
+    """``--camera-obs SIZE``: record agentview + wrist images (robomimic's keys) at SIZE x SIZE; 0: none."""
+    if size < 0:
+        raise HybridGenError(f"--camera-obs {size}: expected a size in pixels (0: no images)")
+    from .training.images import camera_obs
+
+    return camera_obs(size) if size else ()
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .dataset.hdf5 import load_sources
     from .generation.generate import generate, stats_path
     from .sim import make_env
 
     cfg = options.build(GenerationConfig, args)
+    cameras = _cameras(args.camera_obs)
     sources = load_sources(args.source)
     env = make_env(cfg.task)
-    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers)
+    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers,
+                     cameras=cameras)
     d = stats.as_dict()
     print(
         f"{cfg.task}: {d['successes']} successes in {d['attempts']} attempts "
@@ -165,13 +178,22 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     from .dataset.hdf5 import load_sources
     from .keypoints.command import annotated_scene
-    from .segmentation.analyze import analyze_sources
+    from .segmentation.analyze import analyze_sources, write_prompts
 
     first = load_sources(args.source)[0]
-    image = None if args.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
+    scene = partial(annotated_scene, first.states[0], first.model_xml)
+    if args.print_prompt:
+        written, index = write_prompts(args.source, args.task, args.print_prompt, keypoint_image=scene)
+        for w in written:
+            print(f"{w.name}: {w.prompt} + {', '.join(m['file'] for m in w.media) or 'no media'}")
+        print(f"prompts written to {args.print_prompt} (index: {index}); ask a model with them, then run\n"
+              f"  hybridgen run --source {args.source} --task {args.task} --constraints ANSWER.py "
+              f"--labels LABELS.json  (fill {Path(args.print_prompt) / 'labels.template.json'})")
+        return 0
     result = analyze_sources(
         args.source, args.task, vlm=args.vlm, model=args.model, cache_dir=args.vlm_cache, base_url=args.base_url,
-        contacts=args.contacts, program_out=args.program_out, keypoint_image=image,
+        contacts=args.contacts, program_out=args.program_out, keypoint_image=None if args.vlm == "offline" else scene,
+        labels_file=args.labels, program_file=args.constraints,
     )
     print(result.report())
     return 0
@@ -334,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--max-attempts", type=int, default=None)
     c.add_argument("--video", action="store_true", help="also write <out>.mp4 of the first demos")
     c.add_argument("--video-demos", type=int, default=3)
+    c.add_argument("--camera-obs", type=int, default=0, metavar="SIZE",
+                   help="also record obs/agentview_image and obs/robot0_eye_in_hand_image at SIZE px (0: none)")
     c.set_defaults(fn=_cmd_collect)
 
     pr = sub.add_parser("prepare", help="add the per-step record to a robomimic dataset by replaying its states "
@@ -364,6 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True)
     options.add_options(g, GenerationConfig)
     g.add_argument("--workers", type=int, default=1, help="attempt processes (attempts are independent)")
+    g.add_argument("--camera-obs", type=int, default=0, metavar="SIZE",
+                   help="also record obs/agentview_image and obs/robot0_eye_in_hand_image at SIZE px (0: none)")
     g.add_argument("--resume", action="store_true")
     g.add_argument("--quiet", action="store_true")
     g.set_defaults(fn=_cmd_generate, required_fields=("task",))
@@ -387,6 +413,12 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--vlm-cache", default=None)
     a.add_argument("--contacts", action="store_true", help="refine labels with MuJoCo contacts (replays states)")
     a.add_argument("--program-out", default=None)
+    a.add_argument("--constraints", default=None, help="use this constraint program (a .py file or a pasted model "
+                                                        "answer) instead of asking --vlm; checked like any answer")
+    a.add_argument("--labels", default=None, help="use these D/R labels (JSON: demo -> answer / intervals / D/R string)")
+    a.add_argument("--print-prompt", default=None, metavar="DIR",
+                   help="write the exact prompts, keypoint image and videos to DIR (to ask a model by hand); "
+                        "sends and stores nothing")
     a.set_defaults(fn=_cmd_analyze)
 
     rn = sub.add_parser("run", help="the HybridGen pipeline: sources, analysis, keypoints, stage 1, stage 2")
