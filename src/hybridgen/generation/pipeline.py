@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
+from ..constraints import load_program
 from ..constraints.store import load_stored_program
 from ..dataset.hdf5 import DatasetWriter, load_sources
 from ..errors import ConfigError, GenerationError, HybridGenError, TaskError
@@ -49,6 +50,11 @@ class RunConfig:
     vlm_base_url: str | None = option(None, "endpoint for --vlm openai (any OpenAI-compatible server: vLLM, Ollama...) "
                                             "or gemini; default: OPENAI_BASE_URL, else the service's own")
     vlm_cache: str | None = option(None, "directory of cached VLM answers")
+    constraints: str | None = option(None, "a constraint program you wrote or pasted from a chat model (.py, or the "
+                                           "whole answer with its fences and prose); checked like a model's answer "
+                                           "and used instead of asking --vlm for one")
+    labels: str | None = option(None, "D/R labels JSON (demo -> a model's answer, intervals in seconds of the "
+                                      "`analyze --print-prompt` video, or a D/R string) used instead of --vlm's")
     method: str = option("hybridgen", "hybridgen (two stages) or mimicgen (the baseline)", choices=METHODS)
     no_vlm: bool = option(False, "ablation (b): R runs by linear interpolation instead of the planner")
     selection: str = option("grt", "HybridGen's source selection (MimicGen keeps nearest_object)",
@@ -109,13 +115,19 @@ def prepare_sources(cfg: RunConfig, run_dir: Path) -> Path:
 
 
 def analyze_run_sources(cfg: RunConfig, src: Path) -> None:
-    """D/R labels and the constraint program, stored in DIR/source.hdf5 (skipped when present)."""
-    if load_stored_program(src) is not None and all("pose_labels" in s.extra for s in load_sources(src)):
+    """D/R labels and the constraint program, stored in DIR/source.hdf5.
+
+    Skipped when both are present, unless the user gave ``--constraints`` / ``--labels``:
+    those are applied on every run (what they leave out is asked again; ``--vlm-cache`` makes
+    that free).
+    """
+    given = cfg.constraints is not None or cfg.labels is not None
+    if not given and load_stored_program(src) is not None and all("pose_labels" in s.extra for s in load_sources(src)):
         return
     first = load_sources(src)[0]
     image = None if cfg.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
     analyze_sources(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, base_url=cfg.vlm_base_url,
-                    keypoint_image=image)
+                    keypoint_image=image, labels_file=cfg.labels, program_file=cfg.constraints)
 
 
 def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
@@ -129,7 +141,10 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
         planner = hybrid_planner(cfg.planner)
     if program is not None and program.origin.startswith("offline"):
         return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
-    return ReplanContext(program, list(read_proposal(kp_json)), planner)
+    keypoints = list(read_proposal(kp_json))
+    if program is not None:
+        program.check_keypoints(len(keypoints))
+    return ReplanContext(program, keypoints, planner)
 
 
 def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) -> GenStats:
@@ -173,6 +188,8 @@ def run_pipeline(cfg: RunConfig) -> dict:
 
 def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
     """Every stage in order, each one's stats added to ``summary`` (and written) as it ends."""
+    if cfg.constraints is not None:
+        load_program(cfg.constraints)  # a bad file fails before sources are collected
     src = prepare_sources(cfg, run_dir)
     summary["source"] = str(src)
     base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=cfg.execution)
@@ -183,6 +200,7 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
         return
     analyze_run_sources(cfg, src)
     ctx = keypoint_context(cfg, run_dir, src)
+    summary["analysis"] = analysis_origins(cfg, ctx)
     hyb = hybrid_generation(base, cfg.selection, cfg.execution)
     s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
     st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
@@ -194,6 +212,16 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
     s2 = replace(hyb, num=cfg.num, replan="none", seed=cfg.seed + 1, max_attempts=_cap(cfg, cfg.num))
     st2 = _stage(cfg, load_sources(run_dir / "stage1.hdf5"), s2, run_dir / "stage2.hdf5")
     summary["stage2"] = {"file": str(run_dir / "stage2.hdf5"), **st2.as_dict()}
+
+
+def analysis_origins(cfg: RunConfig, ctx: ReplanContext) -> dict:
+    """Where labels, program and keypoints came from: the offline path is an oracle, and says so."""
+    origin = ctx.program.origin if ctx.program is not None else None
+    oracle = origin is not None and origin.startswith("offline")
+    labels = (f"file {cfg.labels}" if cfg.labels else "physics oracle (simulator state, no model)" if cfg.vlm == "offline"
+              else f"vlm {cfg.vlm}")
+    return {"labels": labels, "program": f"{origin} (hand-written, bundled)" if oracle else origin,
+            "keypoints": "bundled (hand-placed)" if oracle else "extracted (keypoints.json)"}
 
 
 def _why(st: GenStats) -> str:

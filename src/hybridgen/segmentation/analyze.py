@@ -8,13 +8,16 @@ constraint program in the file's ``data`` attributes, so generation reads one fi
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import h5py
 import numpy as np
 
+from ..constraints import ConstraintProgram, load_program
 from ..constraints.store import save_program
 from ..errors import SegmentationError
 from ..sim import make_env
@@ -22,8 +25,10 @@ from ..tasks import get_task
 from ..vlm.backend import VLMBackend
 from ..vlm.registry import make_backend
 from ..vlm.media import INTERPOLATION_FACTOR, Image, Video
-from ..vlm.tasks import analyze_video, propose_constraints
+from ..vlm.manual import WrittenRequest, write_index, write_request
+from ..vlm.tasks import analyze_video, constraint_request, propose_constraints, video_request
 from .labels import label_summary, labels_from_spans, spans, write_pose_labels
+from .labels_file import read_labels_file
 from .physics import DemoRecord, PhysicsLabelConfig, label_from_physics, label_subtasks
 from .replay import DEFAULT_FPS, contact_masks, model_extents, render_demo_video
 from .shapes import Box, family_extents
@@ -106,11 +111,7 @@ def analyze_file(path: str | os.PathLike, task, backend: VLMBackend | None = Non
                  env=None, cfg: PhysicsLabelConfig | None = None, write: bool = True,  # noqa: ANN001
                  demos: list[str] | None = None, video_size: tuple[int, int] = (256, 256)) -> list[DemoAnalysis]:
     """Label the demos of a source file (all, or ``demos``) and optionally write the labels."""
-    with h5py.File(path, "r") as f:
-        if "data" not in f:
-            raise SegmentationError(f"{path}: no 'data' group (not a robomimic dataset)")
-        names = demos or sorted(f["data"].keys(), key=lambda n: int(n.rsplit("_", 1)[-1]) if n[-1].isdigit() else 0)
-        records = [DemoRecord.from_group(f["data"][n], n) for n in names]
+    records = read_records(path, demos)
     out = []
     for rec in records:
         if backend is None or backend.offline:
@@ -122,6 +123,24 @@ def analyze_file(path: str | os.PathLike, task, backend: VLMBackend | None = Non
     if write:
         write_pose_labels(path, {a.name: a.labels for a in out})
     return out
+
+
+def read_records(path: str | os.PathLike, demos: list[str] | None = None) -> list[DemoRecord]:
+    """The demos of a source file in demo order (all, or ``demos``)."""
+    with h5py.File(path, "r") as f:
+        if "data" not in f:
+            raise SegmentationError(f"{path}: no 'data' group (not a robomimic dataset)")
+        names = demos or sorted(f["data"].keys(), key=lambda n: int(n.rsplit("_", 1)[-1]) if n[-1].isdigit() else 0)
+        return [DemoRecord.from_group(f["data"][n], n) for n in names]
+
+
+def file_labels(path: str | os.PathLike, labels_file: str | os.PathLike, write: bool = True) -> list[DemoAnalysis]:
+    """Labels a user supplied (``--labels``, see :mod:`.labels_file`), checked against the demos and written."""
+    records = read_records(path)
+    labels = read_labels_file(labels_file, {r.name: len(r) for r in records})
+    if write:
+        write_pose_labels(path, labels)
+    return [DemoAnalysis(r.name, labels[r.name], "file", {"file": str(labels_file)}) for r in records]
 
 
 def format_table(analyses: list[DemoAnalysis]) -> str:
@@ -155,27 +174,94 @@ def analyze_sources(src: str | os.PathLike, task_name: str, *, vlm: str = "offli
                     cache_dir: str | None = None, base_url: str | None = None, contacts: bool = False,
                     program_out: str | os.PathLike | None = None, cfg: PhysicsLabelConfig | None = None,
                     keypoint_image: Callable[[object], np.ndarray] | np.ndarray | None = None,
-                    env_factory: Callable[[str], object] | None = None) -> AnalysisResult:
+                    env_factory: Callable[[str], object] | None = None, labels_file: str | os.PathLike | None = None,
+                    program_file: str | os.PathLike | None = None,
+                    video_size: tuple[int, int] = (256, 256)) -> AnalysisResult:
     """Label ``src`` and store its constraint program; raises the stage's typed error on failure.
 
     ``keypoint_image`` (array, or function of the env returning one) is the annotated scene
     for a live constraint query; ``contacts`` replays states for MuJoCo contact refinement.
+    ``labels_file`` / ``program_file``: labels and a program a user wrote or pasted from a chat
+    model, checked like a model's answer; whatever they do not give is asked of ``vlm``.
     """
     task = get_task(task_name)
     backend = make_backend(vlm, model, cache_dir=cache_dir, base_url=base_url)
+    live = not backend.offline
     env = None
-    if contacts or not backend.offline:
+    if (contacts and labels_file is None) or (live and (labels_file is None or program_file is None)):
         env = (env_factory or make_env)(task_name)
-    analyses = analyze_file(src, task, backend, env=env, cfg=cfg)
-    image = keypoint_image(env) if callable(keypoint_image) else keypoint_image
-    img = Image(np.asarray(image, dtype=np.uint8)) if image is not None else None
-    proposal = propose_constraints(backend, task.name, task.description, image=img, video=analyses[0].video)
-    save_program(src, proposal.program)
+    analyses = (file_labels(src, labels_file) if labels_file is not None
+                else analyze_file(src, task, backend, env=env, cfg=cfg, video_size=video_size))
+    if program_file is not None:
+        program = load_program(program_file)
+    else:
+        program = _ask_program(backend, task, env, keypoint_image, _first_video(src, env, analyses, live, video_size))
+    save_program(src, program)
     if program_out is not None:
         with open(program_out, "w") as fh:
-            fh.write(proposal.program.source_text)
-    return AnalysisResult(str(src), analyses, proposal.program, str(program_out) if program_out else None)
+            fh.write(program.source_text)
+    return AnalysisResult(str(src), analyses, program, str(program_out) if program_out else None)
 
 
-__all__ = ["DemoAnalysis", "TaskObjects", "AnalysisResult", "analyze_sources", "analyze_file", "format_table", "label_summary",
-           "physics_labels", "task_objects", "vlm_labels"]
+def _scene_image(keypoint_image, env) -> Image | None:  # noqa: ANN001 - array or f(env) -> array
+    image = keypoint_image(env) if callable(keypoint_image) else keypoint_image
+    return Image(np.asarray(image, dtype=np.uint8)) if image is not None else None
+
+
+def _first_video(src, env, analyses: list[DemoAnalysis], live: bool,  # noqa: ANN001
+                 size: tuple[int, int]) -> Video | None:
+    """The first demo's video for the constraint query (rendered when its labels came from a file)."""
+    if not live:
+        return None
+    if analyses and analyses[0].video is not None:
+        return analyses[0].video
+    first = read_records(src)[0]
+    if first.states is None:
+        raise SegmentationError(f"{first.name}: no stored states to render the video from")
+    return render_demo_video(env, first.states, DEFAULT_FPS, model_xml=first.model_xml, height=size[0], width=size[1])
+
+
+def _ask_program(backend: VLMBackend, task, env, keypoint_image, video: Video | None) -> ConstraintProgram:  # noqa: ANN001
+    return propose_constraints(backend, task.name, task.description, image=_scene_image(keypoint_image, env),
+                               video=video).program
+
+
+def write_prompts(src: str | os.PathLike, task_name: str, out_dir: str | os.PathLike, *,
+                  keypoint_image: Callable[[object], np.ndarray] | np.ndarray | None = None,
+                  env_factory: Callable[[str], object] | None = None, height: int = 256,
+                  width: int = 256) -> tuple[list[WrittenRequest], str]:
+    """Write every request a live analysis of ``src`` sends (prompts, keypoint image, videos) to ``out_dir``.
+
+    For a user without an API key: ask any model with these files, then give the answers
+    back with ``--constraints`` and ``--labels`` (a template of the latter is written too).
+    Nothing is sent and nothing is stored in ``src``. Returns the requests and the index path.
+    """
+    task = get_task(task_name)
+    env = (env_factory or make_env)(task_name)
+    written, lengths, videos = [], {}, []
+    records = read_records(src)
+    if not records:
+        raise SegmentationError(f"{src}: no demos to write prompts for")
+    for rec in records:
+        if rec.states is None:
+            raise SegmentationError(f"{rec.name}: no stored states to render the video from")
+        video = render_demo_video(env, rec.states, DEFAULT_FPS, model_xml=rec.model_xml, height=height, width=width)
+        written.append(write_request(video_request(video, task=task.name), out_dir, f"video_analysis_{rec.name}"))
+        lengths[rec.name] = len(rec)
+        videos.append(video)
+    req = constraint_request(task.name, task.description, _scene_image(keypoint_image, env), videos[0])
+    written.append(write_request(req, out_dir, "constraints"))
+    timing = {"fps": DEFAULT_FPS, "factor": INTERPOLATION_FACTOR}
+    template = {"units": "seconds", "video": timing,
+                "demos": {n: f"<paste the model's answer to video_analysis_{n} here>" for n in lengths}}
+    Path(out_dir, LABELS_TEMPLATE).write_text(json.dumps(template, indent=1), encoding="utf-8")
+    index = write_index(out_dir, written, task=task.name, source=str(src), steps=lengths, video=timing,
+                        answers={"labels": LABELS_TEMPLATE, "constraints": "a .py file or the pasted answer"})
+    return written, str(index)
+
+
+LABELS_TEMPLATE = "labels.template.json"
+
+
+__all__ = ["DemoAnalysis", "TaskObjects", "AnalysisResult", "analyze_sources", "analyze_file", "file_labels", "format_table",
+           "label_summary", "physics_labels", "read_records", "task_objects", "vlm_labels", "write_prompts"]

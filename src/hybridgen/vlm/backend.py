@@ -104,9 +104,7 @@ class VLMBackend(ABC):
         return dict(self.params)
 
     def _record(self, request: VLMRequest, text: str, attempts: int, elapsed: float) -> dict:
-        media = [{"kind": type(m).__name__.lower(), "sha256": m.sha256, "file": f"media/{m.sha256}.{m.extension}",
-                  **({"fps": m.fps, "frames": m.num_frames, "factor": m.factor, "duration_s": m.duration} if isinstance(m, Video)
-                     else {"shape": list(m.rgb.shape)})} for m in request.media]
+        media = [media_record(m, f"media/{m.sha256}.{m.extension}") for m in request.media]
         return {"backend": self.name, "model": self.model, "purpose": request.purpose, "task": request.task,
                 "prompt": request.prompt, "media": media, "params": self.cache_params(), "response": text,
                 "attempts": attempts, "elapsed_s": round(elapsed, 3)}
@@ -137,6 +135,13 @@ class VLMBackend(ABC):
     @abstractmethod
     def _classify(self, exc: Exception) -> Failure:
         """Map a client exception to retry-or-raise."""
+
+
+def media_record(m: Media, file: str) -> dict:
+    """How one image or video of a request is described in the cache and in written prompts."""
+    timing = ({"fps": m.fps, "frames": m.num_frames, "factor": m.factor, "duration_s": m.duration} if isinstance(m, Video)
+              else {"shape": list(m.rgb.shape)})
+    return {"kind": type(m).__name__.lower(), "sha256": m.sha256, "file": file, **timing}
 
 
 def status_failure(backend: str, model: str, status: int | None, message: str,

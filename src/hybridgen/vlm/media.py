@@ -182,19 +182,26 @@ def interpolate_video(video: Video, factor: int = INTERPOLATION_FACTOR) -> Video
 
 
 def seconds_to_steps(start_s: float, end_s: float, video: Video, num_steps: int) -> tuple[int, int]:
-    """Half-open demo-step range ``[a, b)`` played between two times of ``video``.
+    """Half-open demo-step range ``[a, b)`` played between two times of ``video``."""
+    return step_range(start_s, end_s, num_steps, fps=video.fps, factor=int(video.factor),
+                      source_steps=video.source_steps)
 
-    Time ``t`` is frame position ``t * fps``; its demo step is interpolated from
-    ``step_of_frame`` (a time at or past the end maps to ``num_steps``).
+
+def step_range(start_s: float, end_s: float, num_steps: int, *, fps: float, factor: int,
+               source_steps: np.ndarray | None = None) -> tuple[int, int]:
+    """``seconds_to_steps`` from the video's timing alone (an answer given for a video shown elsewhere).
+
+    Time ``t`` is frame position ``t * fps``; its demo step is interpolated from the source
+    frames' steps (default: one frame per step); a time at or past the end maps to ``num_steps``.
     """
-    n = video.num_frames
+    src_steps = np.arange(num_steps, dtype=float) if source_steps is None else np.asarray(source_steps, dtype=float)
+    n = len(src_steps) * int(factor)
 
     def step_at(t: float) -> float:
-        p = t * video.fps
+        p = t * fps
         if p >= n:
             return float(num_steps)
-        src = np.arange(len(video.frames), dtype=float)
-        return float(np.interp(p / video.factor, src, video.source_steps))
+        return float(np.interp(p / factor, np.arange(len(src_steps), dtype=float), src_steps))
 
     a = int(np.floor(step_at(max(start_s, 0.0)) + 1e-9))
     b = int(np.ceil(step_at(max(end_s, 0.0)) - 1e-9))

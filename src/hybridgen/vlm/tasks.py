@@ -22,11 +22,25 @@ class VideoAnalysis:
     video_duration_s: float
 
 
+def video_request(video: Video, *, task: str | None = None, factor: int = INTERPOLATION_FACTOR) -> VLMRequest:
+    """The video-analysis question exactly as sent (the video interpolated ``factor``x first)."""
+    clip = interpolate_video(video, factor) if factor > 1 else video
+    return VLMRequest("video_analysis", VIDEO_ANALYSIS_PROMPT, (clip,), task)
+
+
+def constraint_request(task: str, description: str, image: Image | None = None,
+                       video: Video | None = None) -> VLMRequest:
+    """The constraint question exactly as sent: task text, then the keypoint image and a demo video."""
+    media = tuple(m for m in (image, video) if m is not None)
+    return VLMRequest("constraints", constraint_prompt(description), media, task)
+
+
 def analyze_video(backend: VLMBackend, video: Video, num_steps: int, *, task: str | None = None,
                   factor: int = INTERPOLATION_FACTOR) -> VideoAnalysis:
     """Ask which spans need expert data; interpolate ``factor``x first, map seconds to steps."""
-    clip = interpolate_video(video, factor) if factor > 1 else video
-    resp = backend.ask(VLMRequest("video_analysis", VIDEO_ANALYSIS_PROMPT, (clip,), task))
+    req = video_request(video, task=task, factor=factor)
+    clip = req.media[0]
+    resp = backend.ask(req)
     seconds = parse_intervals(resp.text, clip.duration)
     steps = [seconds_to_steps(s, e, clip, num_steps) for s, e in seconds]
     return VideoAnalysis(seconds, steps, resp, clip.duration)
@@ -41,8 +55,7 @@ class ProposedProgram:
 def propose_constraints(backend: VLMBackend, task: str, description: str, image: Image | None = None,
                         video: Video | None = None) -> ProposedProgram:
     """Ask for a constraint program (task text + keypoint image + demo video) and check it."""
-    media = tuple(m for m in (image, video) if m is not None)
-    resp = backend.ask(VLMRequest("constraints", constraint_prompt(description), media, task))
+    resp = backend.ask(constraint_request(task, description, image, video))
     origin = f"{resp.backend}:{resp.model}"
     try:
         program = parse_program(resp.text, origin=origin)
