@@ -4,7 +4,8 @@ Contract (what :func:`validate` checks)::
 
     data                      attrs: total (int), env_args (JSON: env_name, env_kwargs, type)
     data/demo_<i>             attrs: num_samples (int), model_file (MJCF XML)
-        actions   (T, 7)      states (T, n)    rewards (T,)    dones (T,)
+        actions   (T, 7)      states (T, n)    rewards (T,)    dones (T,)   (rewards/dones: optional for
+                                                 robomimic; MimicGen's generated files lack them)
         obs/robot0_eef_pos (T, 3)  obs/robot0_eef_quat (T, 4)  obs/robot0_gripper_qpos (T, 2)  obs/object (T, k)
         obs/<camera>_image (T, H, W, 3) uint8           (when images were asked for)
         datagen_info/eef_pose (T, 4, 4)  target_pose (T, 4, 4)  gripper_action (T, 1)
