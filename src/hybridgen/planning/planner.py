@@ -179,7 +179,16 @@ class PathProblem:
         kp = np.repeat(self.keypoints[None], len(pos), axis=0)
         if len(self.held):
             kp[:, self.held] = np.einsum("nij,kj->nki", rots, self.held_local) + pos[:, None, :]
-        return np.array([[float(f(pos[i], kp[i])) for f in self.constraints] for i in range(len(pos))])
+        return np.stack([self._column(f, pos, kp) for f in self.constraints], axis=1)
+
+    @staticmethod
+    def _column(f: PathConstraint, pos: np.ndarray, kp: np.ndarray) -> np.ndarray:
+        """One constraint over every sample: batched where the constraint can (a sandboxed program
+        answers a whole path in one round trip), else one call per sample."""
+        batch = getattr(f, "evaluate", None)
+        if batch is not None:
+            return np.asarray(batch(pos, kp), dtype=float).reshape(len(pos))
+        return np.array([float(f(pos[i], kp[i])) for i in range(len(pos))])
 
     def collision_terms(self, pos: np.ndarray, rots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-sample J_c contribution Σ_points max(0, margin - sdf) and per-sample min signed distance."""

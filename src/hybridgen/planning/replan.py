@@ -39,6 +39,8 @@ import mujoco
 import numpy as np
 
 from .. import geometry as G
+from ..constraints.errors import ConstraintError
+from ..constraints.program import Constraint
 from ..errors import PlanningError
 from ..keypoints.keypoint import Keypoint, env_poses
 from .config import PlannerConfig
@@ -81,18 +83,22 @@ class _ProgramConstraint:
         return 0.0 if i in self.held else 1.0
 
     def __call__(self, end_effector: np.ndarray, keypoints: np.ndarray) -> float:
-        from ..constraints.errors import ConstraintError
-
         try:
             return float(self.constraint(end_effector, keypoints, grasp_cost=self.grasp_cost))
         except ConstraintError:
             self.errors += 1
             return _PROGRAM_ERROR_COST
 
+    def evaluate(self, end_effectors: np.ndarray, keypoints: np.ndarray) -> np.ndarray:
+        """(n,) costs of a whole candidate path in one round trip to the program's sandbox process."""
+        try:
+            return np.asarray(self.constraint.evaluate(end_effectors, keypoints, grasp_cost=self.grasp_cost), dtype=float)
+        except ConstraintError:
+            self.errors += len(end_effectors)
+            return np.full(len(end_effectors), _PROGRAM_ERROR_COST)
+
 
 def _is_program_constraint(c: Any) -> bool:
-    from ..constraints.program import Constraint
-
     return isinstance(c, Constraint)
 
 
