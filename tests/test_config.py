@@ -52,3 +52,16 @@ def test_defaults_are_mimicgen_and_hybridgen_changes_transform_selection_and_sou
     # both methods of `hybridgen run` get the same execution by default: the papers' (nothing added)
     assert RunConfig(method="hybridgen").execution == RunConfig(method="mimicgen").execution == ExecutionConfig()
     assert {f.name for f in fields(ExecutionConfig)} >= {"catch_up", "servo", "max_grasp_drift", "grt_place_weight"}
+
+
+def test_the_bundled_program_is_recognised_by_its_text_not_its_stored_origin():
+    from hybridgen.constraints.bundled import bundled_program_text
+    from hybridgen.constraints.program import parse_program
+    from hybridgen.generation.pipeline import is_bundled
+
+    text = bundled_program_text("square")
+    assert is_bundled(parse_program(text, origin="vlm:someone"), "square")
+    assert not is_bundled(parse_program(text, origin="offline:bundled"), "threading")
+    edited = text.replace("0.01", "0.02", 1)
+    assert edited != text and not is_bundled(parse_program(edited, origin="offline:bundled"), "square")
+    assert not is_bundled(None, "square")
