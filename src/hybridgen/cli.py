@@ -177,18 +177,19 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     from functools import partial
 
     from .dataset.hdf5 import load_sources
-    from .keypoints.command import annotated_scene
+    from .keypoints.command import annotated_scene, source_scene
     from .segmentation.analyze import analyze_sources, write_prompts
 
     first = load_sources(args.source)[0]
     scene = partial(annotated_scene, first.states[0], first.model_xml)
     if args.print_prompt:
-        written, index = write_prompts(args.source, args.task, args.print_prompt, keypoint_image=scene)
+        written, index = write_prompts(args.source, args.task, args.print_prompt,
+                                       scene=partial(source_scene, first.states[0], first.model_xml))
         for w in written:
             print(f"{w.name}: {w.prompt} + {', '.join(m['file'] for m in w.media) or 'no media'}")
         print(f"prompts written to {args.print_prompt} (index: {index}); ask a model with them, then run\n"
-              f"  hybridgen run --source {args.source} --task {args.task} --constraints ANSWER.py "
-              f"--labels LABELS.json  (fill {Path(args.print_prompt) / 'labels.template.json'})")
+              f"  hybridgen run --source {args.source} --task {args.task} --constraints ANSWER.py --labels LABELS.json "
+              f"--keypoints {Path(args.print_prompt) / 'keypoints.json'}  (fill {Path(args.print_prompt) / 'labels.template.json'})")
         return 0
     result = analyze_sources(
         args.source, args.task, vlm=args.vlm, model=args.model, cache_dir=args.vlm_cache, base_url=args.base_url,

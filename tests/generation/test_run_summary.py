@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -79,7 +80,9 @@ def test_a_failed_stage_one_still_writes_run_json(tmp_path, monkeypatch, capsys)
     failed = GenStats("square_d0", "grt", attempts=4, failure_reasons={"subtask 0 (square_nut:grasp) signal never fired": 4},
                       planner_calls=8, planner_failures=2, planner_failure_reasons={"goal pose unreachable": 2})
     monkeypatch.setattr(pipeline, "prepare_sources", lambda cfg, d: Path(d) / "source.hdf5")
-    monkeypatch.setattr(pipeline, "analyze_run_sources", lambda cfg, src: None)
+    monkeypatch.setattr(pipeline, "analyze_run_sources", lambda cfg, src, image=None: None)
+    monkeypatch.setattr(pipeline, "analysis_needed", lambda cfg, src: True)
+    monkeypatch.setattr(pipeline, "keypoint_scene", lambda cfg, d, src: SimpleNamespace(image=None))
     monkeypatch.setattr(pipeline, "keypoint_context", lambda cfg, d, src: ReplanContext(None, []))
     monkeypatch.setattr(pipeline, "load_sources", lambda src: [])
     monkeypatch.setattr(pipeline, "_stage", lambda *a, **k: failed)
@@ -91,7 +94,7 @@ def test_a_failed_stage_one_still_writes_run_json(tmp_path, monkeypatch, capsys)
     assert summary["error"].startswith("GenerationError: stage 1 produced no successful demos")
     assert "stage2" not in summary
 
-    def no_answer(cfg, src):  # noqa: ANN001
+    def no_answer(cfg, src, image=None):  # noqa: ANN001
         raise VLMError("openai: connection failed")
 
     monkeypatch.setattr(pipeline, "analyze_run_sources", no_answer)

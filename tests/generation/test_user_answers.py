@@ -10,8 +10,10 @@ import pytest
 from hybridgen.cli import main
 from hybridgen.dataset.hdf5 import load_sources
 from hybridgen.dataset.validate import validate
+from hybridgen.keypoints.command import source_scene
 from hybridgen.segmentation.analyze import analyze_sources
 from hybridgen.segmentation.boundaries import subtask_segments
+from hybridgen.sim import make_env
 from hybridgen.tasks import get_task
 
 # Written against the numbered keypoint image of square_d0 (0 hand, 1 nut, 2 peg), as a chat model answers.
@@ -77,11 +79,16 @@ def test_run_with_a_pasted_program_and_labels_makes_demos(tmp_path):
     labels.write_text(json.dumps({"units": "steps", "demos": demos}))
     answer = tmp_path / "answer.md"
     answer.write_text(ANSWER)
+    env = make_env("square_d0")  # the numbered list the user's image showed (`analyze --print-prompt` writes it)
+    first = load_sources(src)[0]
+    source_scene(first.states[0], first.model_xml, env).write(tmp_path / "kp.png", tmp_path / "kp.json")
+    env.close()
     out = tmp_path / "run"
     args = ["run", "--task", "square_d0", "--out", str(out), "--source", str(src), "--stage1", "1", "--num", "1",
-            "--constraints", str(answer), "--labels", str(labels), "--max-attempts-factor", "4"]
+            "--constraints", str(answer), "--labels", str(labels), "--keypoints", str(tmp_path / "kp.json"),
+            "--max-attempts-factor", "4"]
     assert main(args) == 0
     summary = json.loads((out / "run.json").read_text())
     assert summary["analysis"]["program"] == str(answer) and summary["analysis"]["labels"] == f"file {labels}"
-    assert summary["stage1"]["planner_calls"] > 0
+    assert summary["stage1"]["planner_calls"] > 0 and summary["analysis"]["keypoints"] == str(tmp_path / "kp.json")
     assert validate(out / "stage1.hdf5").num_demos == 1 and validate(out / "stage2.hdf5").num_demos == 1

@@ -7,10 +7,12 @@ model leaves the grasp inside a plannable run (the prompt calls grasping a skill
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 
 import h5py
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
@@ -116,7 +118,12 @@ def test_live_openai_run_labels_plans_and_generates(server, no_keys, tmp_path, m
             lab = f[f"data/{name}/datagen_info/pose_labels"][()]
             a, b = d[-1]
             assert lab[a + 2 : b - 2].tolist() == [b"D"] * (b - a - 4) and lab[0] == b"R"
+    image = asked[-1]["messages"][0]["content"][1]["image_url"]["url"].split(",", 1)[1]
+    shown = iio.imread(base64.b64decode(image), extension=".png")
+    np.testing.assert_array_equal(shown, iio.imread(out / "keypoints.png"))  # one extraction: the image is the planner's list
+    assert json.loads((out / "keypoints.json").read_text())["scene"]["demo"] == "demo_0"
     summary = json.loads((out / "run.json").read_text())
     assert summary["analysis"]["program"] == "openai:test-vlm" and summary["analysis"]["labels"] == "vlm openai"
+    assert summary["analysis"]["keypoints"].startswith("extracted in the source scene")
     assert summary["stage1"]["planner_calls"] > 0 and ("stage2_path_constraint1",) in seen_paths
     assert validate(out / "stage1.hdf5").num_demos == 1 and validate(out / "stage2.hdf5").num_demos == 1

@@ -13,6 +13,8 @@ import pytest
 from hybridgen.constraints import bundled_program_text
 from hybridgen.constraints.store import load_stored_program
 from hybridgen.errors import ConstraintError
+from hybridgen.keypoints.command import SceneKeypoints
+from hybridgen.keypoints.serialize import read_proposal
 from hybridgen.segmentation import read_pose_labels
 from hybridgen.segmentation.analyze import analyze_sources, write_prompts
 
@@ -98,3 +100,14 @@ def test_answers_pasted_into_files_are_checked_and_stored_without_a_model(no_key
     bad.write_text("```python\nimport os\nnum_stages = 1\n```")
     with pytest.raises(ConstraintError, match="bad.py"):
         analyze_sources(source, "square_d0", program_file=bad)
+
+
+def test_print_prompt_saves_the_numbered_keypoints_the_image_shows(source, tmp_path):
+    record = {"keypoints": [{"index": 0, "object": "end_effector", "body_frame": [0, 0, 0]},
+                            {"index": 1, "object": "square_nut", "body_frame": [0.01, 0, 0]}]}
+    out = tmp_path / "prompts"
+    _, index = write_prompts(source, "square_d0", out, env_factory=lambda _: _Env(), height=SIZE[0], width=SIZE[1],
+                             scene=lambda env: SceneKeypoints((), IMAGE, record))
+    assert json.loads(open(index).read())["keypoints"] == "keypoints.json"
+    assert [k.body for k in read_proposal(out / "keypoints.json")] == ["end_effector", "square_nut"]
+    assert (out / "constraints.media0.png").stat().st_size > 0

@@ -18,7 +18,7 @@ from ..constraints.bundled import available_families, bundled_program_text
 from ..constraints.store import load_stored_program
 from ..dataset.hdf5 import DatasetWriter, load_sources
 from ..errors import ConfigError, GenerationError, HybridGenError, TaskError
-from ..keypoints.command import annotated_scene, run_keypoints
+from ..keypoints.command import SceneKeypoints, annotated_scene, source_scene
 from ..keypoints.serialize import read_proposal
 from ..options import option
 from ..planning import PathPlanner, PlannerConfig
@@ -56,6 +56,9 @@ class RunConfig:
                                            "and used instead of asking --vlm for one")
     labels: str | None = option(None, "D/R labels JSON (demo -> a model's answer, intervals in seconds of the "
                                       "`analyze --print-prompt` video, or a D/R string) used instead of --vlm's")
+    keypoints: str | None = option(None, "the numbered keypoints --constraints was written against (the "
+                                         "keypoints.json `analyze --print-prompt` wrote); default: extracted in the "
+                                         "source scene")
     method: str = option("hybridgen", "hybridgen (two stages) or mimicgen (the baseline)", choices=METHODS)
     no_vlm: bool = option(False, "ablation (b): R runs by linear interpolation instead of the planner")
     selection: str = option("grt", "HybridGen's source selection (MimicGen keeps nearest_object)",
@@ -115,18 +118,27 @@ def prepare_sources(cfg: RunConfig, run_dir: Path) -> Path:
     return path
 
 
-def analyze_run_sources(cfg: RunConfig, src: Path) -> None:
+def analysis_needed(cfg: RunConfig, src: Path) -> bool:
+    """Whether labels and program must be (re)made: missing, or given by the user (applied on every run)."""
+    if cfg.constraints is not None or cfg.labels is not None:
+        return True
+    return load_stored_program(src) is None or not all("pose_labels" in s.extra for s in load_sources(src))
+
+
+def analyze_run_sources(cfg: RunConfig, src: Path, image=None) -> None:  # noqa: ANN001 - (H, W, 3) array or None
     """D/R labels and the constraint program, stored in DIR/source.hdf5.
 
     Skipped when both are present, unless the user gave ``--constraints`` / ``--labels``:
     those are applied on every run (what they leave out is asked again; ``--vlm-cache`` makes
     that free).
     """
-    given = cfg.constraints is not None or cfg.labels is not None
-    if not given and load_stored_program(src) is not None and all("pose_labels" in s.extra for s in load_sources(src)):
+    if not analysis_needed(cfg, src):
         return
     first = load_sources(src)[0]
-    image = None if cfg.vlm == "offline" else partial(annotated_scene, first.states[0], first.model_xml)
+    if cfg.vlm == "offline":
+        image = None
+    elif image is None:  # the keypoint image of the run's one extraction, when the caller has it
+        image = partial(annotated_scene, first.states[0], first.model_xml)
     analyze_sources(src, cfg.task, vlm=cfg.vlm, model=cfg.vlm_model, cache_dir=cfg.vlm_cache, base_url=cfg.vlm_base_url,
                     keypoint_image=image, labels_file=cfg.labels, program_file=cfg.constraints)
 
@@ -139,18 +151,35 @@ def is_bundled(program, family: str) -> bool:  # noqa: ANN001 - a ConstraintProg
     return program.source_text.strip() == bundled_program_text(family).strip()
 
 
+def keypoint_scene(cfg: RunConfig, run_dir: Path, src: Path) -> SceneKeypoints:
+    """The run's one keypoint extraction: source demo 0's first frame, written as DIR/keypoints.{png,json}.
+
+    The image is what a model is shown; the planner places the same numbered list in every
+    new scene through the keypoints' body frames, so keypoint i is one physical point throughout.
+    """
+    first = load_sources(src)[0]
+    env = make_env(cfg.task)
+    try:
+        scene = {"task": cfg.task, "scene": {"source": str(src), "demo": first.name, "step": 0}}
+        sk = source_scene(first.states[0], first.model_xml, env, scene)
+    finally:
+        env.close()
+    sk.write(run_dir / "keypoints.png", run_dir / "keypoints.json")
+    return sk
+
+
 def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
-    """Keypoints and program for the planner; also writes DIR/keypoints.{png,json}."""
+    """Keypoints and program for the planner: ``--keypoints``, else DIR/keypoints.json (extracted when missing)."""
     kp_json = run_dir / "keypoints.json"
-    if not kp_json.exists():
-        run_keypoints(cfg.task, cfg.seed, None, run_dir / "keypoints.png", kp_json)
+    if cfg.keypoints is None and not kp_json.exists():
+        keypoint_scene(cfg, run_dir, src)
     program = load_stored_program(src)
     planner = None
     if not cfg.no_vlm:
         planner = hybrid_planner(cfg.planner)
     if is_bundled(program, get_task(cfg.task).family):
         return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
-    keypoints = list(read_proposal(kp_json))
+    keypoints = list(read_proposal(cfg.keypoints or kp_json))
     if program is not None:
         program.check_keypoints(len(keypoints))
     return ReplanContext(program, keypoints, planner)
@@ -207,7 +236,10 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
         st = _stage(cfg, load_sources(src), gen, run_dir / "mimicgen.hdf5")
         summary["mimicgen"] = {"file": str(run_dir / "mimicgen.hdf5"), **st.as_dict()}
         return
-    analyze_run_sources(cfg, src)
+    image = None
+    if analysis_needed(cfg, src) or not (run_dir / "keypoints.json").exists():
+        image = keypoint_scene(cfg, run_dir, src).image  # one extraction: the model's image, the planner's list
+    analyze_run_sources(cfg, src, image)
     ctx = keypoint_context(cfg, run_dir, src)
     summary["analysis"] = analysis_origins(cfg, ctx)
     hyb = hybrid_generation(base, cfg.selection, cfg.execution)
@@ -230,7 +262,8 @@ def analysis_origins(cfg: RunConfig, ctx: ReplanContext) -> dict:
     labels = (f"file {cfg.labels}" if cfg.labels else "physics oracle (simulator state, no model)" if cfg.vlm == "offline"
               else f"vlm {cfg.vlm}")
     return {"labels": labels, "program": f"{origin} (hand-written, bundled)" if oracle else origin,
-            "keypoints": "bundled (hand-placed)" if oracle else "extracted (keypoints.json)"}
+            "keypoints": "bundled (hand-placed)" if oracle else (cfg.keypoints or "extracted in the source scene "
+                                                                               "(keypoints.json)")}
 
 
 def _why(st: GenStats) -> str:

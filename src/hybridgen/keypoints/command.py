@@ -6,16 +6,18 @@ serves the command line, the pipeline and the tests.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..constraints.bundled import available_families
 from ..errors import ConfigError, KeypointError
+from ..sim import SimState, make_env
 from .annotate import annotate, heatmap_image, save_png
 from .bundled import bundled_keypoints
 from .extract import extract_from_env
-from .keypoint import env_poses
+from .keypoint import Keypoint, env_poses
 from .proposal import ProposalConfig
 from .relevance import OpenClipDense, parse_clip_spec
 from .serialize import placed_to_dict, write_record
@@ -44,8 +46,6 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
     encoder = build_encoder(clip)
     own_env = env is None
     if own_env:
-        from ..sim import make_env
-
         env = make_env(task)
     try:
         env.reset(seed)
@@ -85,10 +85,34 @@ def bundled_named_keypoints(env) -> list[dict]:  # noqa: ANN001 - a hybridgen.si
     return out
 
 
-def annotated_scene(first_state, model_xml: str, env) -> np.ndarray:  # noqa: ANN001 - a hybridgen.sim SimEnv
-    """The keypoint-annotated first frame of a source demo, the image the constraint prompt sends."""
-    from ..sim import SimState
+@dataclass(frozen=True)
+class SceneKeypoints:
+    """One extraction in one scene: the numbered keypoints, the image they are drawn in, their JSON record.
 
+    The same list is what the model is shown and what the planner places in every new scene
+    (through each keypoint's body frame), so index i names one physical point throughout.
+    """
+
+    keypoints: tuple[Keypoint, ...]
+    image: np.ndarray
+    record: dict
+
+    def write(self, out_png: str | Path, out_json: str | Path) -> None:
+        save_png(self.image, out_png)
+        write_record(out_json, self.record)
+
+
+def source_scene(first_state, model_xml: str, env, scene: dict | None = None) -> SceneKeypoints:  # noqa: ANN001
+    """Keypoints of a source demo's first frame (``scene`` describes it in the record)."""
     env.set_state(SimState(flat=first_state, model_xml=model_xml))
     result, obs = extract_from_env(env)
-    return annotate(obs.rgb, result.keypoints)
+    record = {**(scene or {}), **result.keypoints.to_dict(), "candidates": result.candidates}
+    named = bundled_named_keypoints(env)
+    if named:
+        record["bundled"] = named
+    return SceneKeypoints(result.keypoints.keypoints, annotate(obs.rgb, result.keypoints), record)
+
+
+def annotated_scene(first_state, model_xml: str, env) -> np.ndarray:  # noqa: ANN001 - a hybridgen.sim SimEnv
+    """The keypoint-annotated first frame of a source demo, the image the constraint prompt sends."""
+    return source_scene(first_state, model_xml, env).image

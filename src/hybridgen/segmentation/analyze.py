@@ -20,6 +20,8 @@ import numpy as np
 from ..constraints import ConstraintProgram, load_program
 from ..constraints.store import save_program
 from ..errors import SegmentationError
+from ..keypoints.command import SceneKeypoints
+from ..keypoints.serialize import write_record
 from ..sim import make_env
 from ..tasks import get_task
 from ..vlm.backend import VLMBackend
@@ -229,12 +231,15 @@ def _ask_program(backend: VLMBackend, task, env, keypoint_image, video: Video | 
 def write_prompts(src: str | os.PathLike, task_name: str, out_dir: str | os.PathLike, *,
                   keypoint_image: Callable[[object], np.ndarray] | np.ndarray | None = None,
                   env_factory: Callable[[str], object] | None = None, height: int = 256,
-                  width: int = 256) -> tuple[list[WrittenRequest], str]:
+                  width: int = 256, scene: Callable[[object], SceneKeypoints] | None = None,
+                  ) -> tuple[list[WrittenRequest], str]:
     """Write every request a live analysis of ``src`` sends (prompts, keypoint image, videos) to ``out_dir``.
 
     For a user without an API key: ask any model with these files, then give the answers
     back with ``--constraints`` and ``--labels`` (a template of the latter is written too).
     Nothing is sent and nothing is stored in ``src``. Returns the requests and the index path.
+    ``scene`` (instead of ``keypoint_image``) extracts the keypoints the image shows; their
+    numbered list is written as ``keypoints.json``, for ``run --keypoints``.
     """
     task = get_task(task_name)
     env = (env_factory or make_env)(task_name)
@@ -249,18 +254,24 @@ def write_prompts(src: str | os.PathLike, task_name: str, out_dir: str | os.Path
         written.append(write_request(video_request(video, task=task.name), out_dir, f"video_analysis_{rec.name}"))
         lengths[rec.name] = len(rec)
         videos.append(video)
-    req = constraint_request(task.name, task.description, _scene_image(keypoint_image, env), videos[0])
+    kps = scene(env) if scene is not None else None
+    if kps is not None:
+        write_record(Path(out_dir, KEYPOINTS_FILE), kps.record)
+    image = Image(np.asarray(kps.image, dtype=np.uint8)) if kps is not None else _scene_image(keypoint_image, env)
+    req = constraint_request(task.name, task.description, image, videos[0])
     written.append(write_request(req, out_dir, "constraints"))
     timing = {"fps": DEFAULT_FPS, "factor": INTERPOLATION_FACTOR}
     template = {"units": "seconds", "video": timing,
                 "demos": {n: f"<paste the model's answer to video_analysis_{n} here>" for n in lengths}}
     Path(out_dir, LABELS_TEMPLATE).write_text(json.dumps(template, indent=1), encoding="utf-8")
     index = write_index(out_dir, written, task=task.name, source=str(src), steps=lengths, video=timing,
-                        answers={"labels": LABELS_TEMPLATE, "constraints": "a .py file or the pasted answer"})
+                        answers={"labels": LABELS_TEMPLATE, "constraints": "a .py file or the pasted answer"},
+                        **({"keypoints": KEYPOINTS_FILE} if kps is not None else {}))
     return written, str(index)
 
 
 LABELS_TEMPLATE = "labels.template.json"
+KEYPOINTS_FILE = "keypoints.json"
 
 
 __all__ = ["DemoAnalysis", "TaskObjects", "AnalysisResult", "analyze_sources", "analyze_file", "file_labels", "format_table",
