@@ -53,29 +53,34 @@ def test_round_trip_preserves_arrays(tmp_path):
         assert f["data/demo_1"].attrs["num_samples"] == 7
 
 
-def test_killed_writer_leaves_valid_file_and_resumes(tmp_path):
+def test_writer_commits_each_demo_and_reopens(tmp_path):
     path = tmp_path / "g.hdf5"
-    w = DatasetWriter(path, ENV_ARGS, merge_every=2)
+    w = DatasetWriter(path, ENV_ARGS)
+    assert validate(path).num_demos == 0  # a valid file from the first moment
     for i in range(5):
         w.add(make_episode(5, i))
-    # simulate a kill: no close(); 4 demos merged, 1 only journaled
-    assert validate(path).num_demos == 4
-    w2 = DatasetWriter(path, ENV_ARGS, merge_every=2)
+    # no close(), as after a kill: every add is already in the file
+    assert validate(path).num_demos == 5
+    w2 = DatasetWriter(path, ENV_ARGS)
     assert w2.total == 5 and count_demos(path) == 5
     w2.add(make_episode(6, 9))
     w2.close()
-    assert validate(path).lengths == [5, 5, 5, 5, 5, 6]
-    assert not (tmp_path / "g.hdf5.parts").exists()
+    s = validate(path)
+    assert s.lengths == [5, 5, 5, 5, 5, 6] and s.masks == {"train": 5, "valid": 1}
 
 
-def test_half_written_journal_entry_is_ignored(tmp_path):
+def test_old_journal_is_folded_in(tmp_path):
     path = tmp_path / "g.hdf5"
-    w = DatasetWriter(path, ENV_ARGS, merge_every=100)
-    w.add(make_episode(5))
-    (tmp_path / "g.hdf5.parts" / ".tmp_demo_1.h5").write_bytes(b"garbage from a killed write")
-    w2 = DatasetWriter(path, ENV_ARGS)
-    w2.close()
-    assert validate(path).num_demos == 1
+    DatasetWriter(path, ENV_ARGS).add(make_episode(5))
+    parts = tmp_path / "g.hdf5.parts"
+    parts.mkdir()
+    with h5py.File(parts / "demo_1.h5", "w") as f:  # what the previous writer journaled
+        from hybridgen.dataset.hdf5 import write_episode
+
+        write_episode(f.create_group("demo_1"), make_episode(4, 3))
+    (parts / ".tmp_demo_2.h5").write_bytes(b"garbage from a killed write")
+    DatasetWriter(path, ENV_ARGS).close()
+    assert validate(path).lengths == [5, 4] and not parts.exists()
 
 
 @pytest.mark.parametrize(
