@@ -464,7 +464,7 @@ def _source_demo(path, name: str, g: h5py.Group) -> SourceDemo:
 
 
 def read_env_args(path: str | os.PathLike) -> dict:
-    with h5py.File(path, "r") as f:
+    with open_dataset(path) as f:
         try:
             return json.loads(_attr_str(f["data"].attrs["env_args"]))
         except KeyError:

@@ -6,14 +6,14 @@ import json
 import multiprocessing as mp
 import os
 import time
-from collections import Counter, deque
+from collections import deque
 from concurrent.futures import ProcessPoolExecutor
 from typing import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from .config import GenerationConfig
-from ..dataset.hdf5 import DatasetWriter, SourceDemo
+from ..dataset.hdf5 import DatasetWriter, SourceDemo, demo_names, open_dataset, read_env_args
 from ..errors import GenerationError, SimError
 from ..sim import Simulator, make_env
 from .attempt import AttemptResult, attempt_seed, run_attempt
@@ -57,18 +57,107 @@ def stats_path(out: str | os.PathLike) -> Path:
     return Path(str(out) + ".stats.json")
 
 
-def _load_progress(out: Path, resume: bool, cfg: GenerationConfig) -> GenStats:
-    sp = stats_path(out)
-    exists = out.exists() or Path(str(out) + ".parts").exists()
+def attempts_path(out: str | os.PathLike) -> Path:
+    return Path(str(out) + ".attempts.jsonl")
+
+
+class _AttemptLog:
+    """``<out>.attempts.jsonl``: one line per attempt index, in order, appended after its demo is committed.
+
+    With the demos' ``attempt`` attributes it is what resume reads: the last complete line is the
+    last finished attempt (a torn last line is cut off); a success committed to the file whose line
+    was never written (a kill between the two) is logged again from the file.
+    """
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.lines: list[dict] = []
+        good = 0
+        if path.exists():
+            raw = path.read_bytes()
+            for line in raw.splitlines(keepends=True):
+                if not line.endswith(b"\n"):
+                    break
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    break
+                if rec.get("attempt") != (self.lines[-1]["attempt"] + 1 if self.lines else rec.get("attempt")):
+                    break
+                self.lines.append(rec)
+                good += len(line)
+            if good != len(raw):
+                with open(path, "r+b") as fh:
+                    fh.truncate(good)
+        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+
+    def append(self, rec: dict) -> None:
+        os.write(self._fd, (json.dumps(rec, sort_keys=True) + "\n").encode())
+        self.lines.append(rec)
+
+    def close(self) -> None:
+        os.close(self._fd)
+
+
+def _file_attempts(out: Path) -> list[int]:
+    """The attempt index of every demo in ``out``, in demo order."""
+    with open_dataset(out) as f:
+        data = f["data"]
+        return [int(data[name].attrs.get("attempt", -1)) for name in demo_names(f)]
+
+
+def _load_progress(out: Path, resume: bool, cfg: GenerationConfig, env_args: dict):
+    """(stats, writer, log) rebuilt from what was durably written: the file's demos and the attempt log."""
+    ap = attempts_path(out)
+    exists = out.exists() or ap.exists() or Path(str(out) + ".parts").exists()
     if exists and not resume:
         raise GenerationError(f"{out} already exists; pass --resume to continue it or choose another --out")
-    if resume and sp.exists():
-        d = json.loads(sp.read_text())
-        if d.get("task") != cfg.task:
-            raise GenerationError(f"{sp}: was generated for task {d.get('task')!r}, not {cfg.task!r}")
-        keep = {k: d[k] for k in GenStats.__dataclass_fields__ if k in d}
-        return GenStats(**keep)
-    return GenStats(task=cfg.task, selection=cfg.selection)
+    if out.exists():
+        task = read_env_args(out).get("hybridgen_task")
+        if task is not None and task != cfg.task:
+            raise GenerationError(f"{out}: data.attrs['env_args'] hybridgen_task is {task!r}; this run is for {cfg.task!r}")
+    writer = DatasetWriter(out, env_args)
+    log = _AttemptLog(ap)
+    stats = GenStats(task=cfg.task, selection=cfg.selection)
+    done = _file_attempts(out)
+    logged = {r["attempt"] for r in log.lines if r.get("result") == "success"}
+    start = log.lines[-1]["attempt"] + 1 if log.lines else 0
+    for rec in log.lines:
+        _account_record(stats, rec)
+    for i, n in zip(done, _lengths(out)):
+        if i >= start and i not in logged:  # committed, then killed before its line
+            rec = {"attempt": i, "result": "success", "steps": n, "sim_errors": 0, "planner": [0, 0, 0.0],
+                   "planner_reasons": {}, "seconds": stats.seconds, "recovered": True}
+            log.append(rec)
+            _account_record(stats, rec)
+    stats.successes = writer.total
+    return stats, writer, log
+
+
+def _lengths(out: Path) -> list[int]:
+    with open_dataset(out) as f:
+        return [int(f["data"][name].attrs["num_samples"]) for name in demo_names(f)]
+
+
+def _account_record(stats: GenStats, rec: dict) -> None:
+    """Fold one attempt-log line into the counters (the same sums a live run makes)."""
+    stats.next_attempt = rec["attempt"] + 1
+    stats.sim_errors += rec["sim_errors"]
+    calls, fails, secs = rec["planner"]
+    stats.planner_calls += calls
+    stats.planner_failures += fails
+    stats.planner_seconds += secs
+    for why, n in rec["planner_reasons"].items():
+        stats.planner_failure_reasons[why] = stats.planner_failure_reasons.get(why, 0) + n
+    stats.seconds = max(stats.seconds, rec.get("seconds", 0.0))
+    if rec["result"] == "sim_error":
+        return
+    stats.attempts += 1
+    stats.env_steps += rec["steps"]
+    if rec["result"] == "success":
+        stats.successes += 1
+    else:
+        stats.failure_reasons[rec["reason"]] = stats.failure_reasons.get(rec["reason"], 0) + 1
 
 
 @dataclass
@@ -148,59 +237,53 @@ def generate(
 ) -> GenStats:
     """Run attempts until ``cfg.num`` successes or ``cfg.max_attempts`` attempts.
 
-    Every success is journaled immediately (see :class:`DatasetWriter`) and the stats JSON
-    is rewritten atomically after each attempt, so a killed run resumes exactly where it
-    stopped: the attempt index, not the RNG state, is what is persisted. Attempts are pure
+    Every success is committed to ``out`` as it happens (see :class:`DatasetWriter`), tagged with
+    its attempt index, and then every attempt gets a line in ``<out>.attempts.jsonl``; a killed
+    run resumes from those two, exactly once (the stats JSON is a report, never read back): the
+    attempt index, not the RNG state, is what is persisted. Attempts are pure
     functions of (config, index), so ``workers`` processes give the same demos as one.
     """
     if not sources:
         raise GenerationError("no source demos given")
     out = Path(out)
-    stats = _load_progress(out, resume, cfg)
-    writer = DatasetWriter(out, env.env_args())
-    stats.successes = writer.total
-    reasons = Counter(stats.failure_reasons)
+    stats, writer, log = _load_progress(out, resume, cfg, env.env_args())
     bar = _progress_bar(progress, cfg.num, stats.successes)
     stream = _outcomes(env, sources, cfg, stats.next_attempt, cameras, ctx, workers)
     t_wall = time.perf_counter() - stats.seconds
     try:
         while stats.successes < cfg.num and (cfg.max_attempts is None or stats.attempts < cfg.max_attempts):
             oc = next(stream)
-            _account(stats, oc, reasons, writer, bar)
-            stats.seconds = time.perf_counter() - t_wall
+            rec = _record(oc, time.perf_counter() - t_wall)
+            if rec["result"] == "success":
+                oc.result.episode.attrs["attempt"] = oc.index
+                writer.add(oc.result.episode)  # committed before its log line: resume trusts the file
+                if bar is not None:
+                    bar.update(1)
+            log.append(rec)
+            _account_record(stats, rec)
             _write_json_atomic(stats_path(out), stats.as_dict())
             if bar is not None:
                 bar.set_postfix(attempts=stats.attempts, rate=f"{100 * stats.rate:.1f}%")
     finally:
         stream.close()
         writer.close()
+        log.close()
         _write_json_atomic(stats_path(out), stats.as_dict())
         if bar is not None:
             bar.close()
     return stats
 
 
-def _account(stats: GenStats, oc: _Outcome, reasons: Counter, writer: DatasetWriter, bar) -> None:
-    stats.next_attempt = oc.index + 1
-    stats.sim_errors += oc.sim_errors
-    stats.planner_calls += oc.planner[0]
-    stats.planner_failures += oc.planner[1]
-    stats.planner_seconds += oc.planner[2]
-    for why, n in oc.planner_reasons.items():
-        stats.planner_failure_reasons[why] = stats.planner_failure_reasons.get(why, 0) + n
+def _record(oc: _Outcome, seconds: float) -> dict:
+    """The attempt-log line of one outcome."""
+    rec = {"attempt": oc.index, "sim_errors": oc.sim_errors, "planner": list(oc.planner),
+           "planner_reasons": dict(oc.planner_reasons), "seconds": seconds}
     if oc.result is None:
-        return
-    stats.attempts += 1
-    stats.env_steps += oc.result.steps
+        return {**rec, "result": "sim_error"}
+    rec["steps"] = oc.result.steps
     if oc.result.success:
-        oc.result.episode.attrs["attempt"] = oc.index
-        writer.add(oc.result.episode)
-        stats.successes += 1
-        if bar is not None:
-            bar.update(1)
-    else:
-        reasons[oc.result.reason] += 1
-    stats.failure_reasons = dict(reasons)
+        return {**rec, "result": "success"}
+    return {**rec, "result": "failure", "reason": oc.result.reason}
 
 
 def _progress_bar(enabled: bool, total: int, initial: int):
