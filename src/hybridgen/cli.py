@@ -71,8 +71,10 @@ def _cmd_collect(args: argparse.Namespace) -> int:
 def _cmd_prepare(args: argparse.Namespace) -> int:
     from .dataset.hdf5 import read_env_args
     from .sim import make_env
+    from .dataset.validate import check_input
     from .sources.prepare import prepare, task_for
 
+    check_input(args.input, "prepare", args.task)
     task = args.task or task_for(read_env_args(args.input))
     if not task:
         raise HybridGenError(f"{args.input}: cannot tell the task variant from its env_args; pass --task")
@@ -81,9 +83,9 @@ def _cmd_prepare(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .dataset.validate import inspect, require
+    from .dataset.validate import check_input
 
-    print((require(args.file, args.for_command) if args.for_command else inspect(args.file)).text())
+    print(check_input(args.file, args.for_command or "inspect").text())
     return 0
 
 
@@ -95,8 +97,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .dataset.validate import robosuite_version
     from .sim import SimState, make_env
     from .sim.legacy import model_origin
+    from .dataset.validate import check_input
     from .sources.prepare import task_for
 
+    check_input(args.file, "replay", args.task)
     task = args.task or task_for(read_env_args(args.file))
     if not task:
         raise HybridGenError(f"{args.file}: env_args has no 'hybridgen_task'; pass --task")
@@ -147,11 +151,13 @@ def _cameras(size: int) -> tuple[tuple[str, int, int], ...]:
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .dataset.hdf5 import load_sources
+    from .dataset.validate import check_input
     from .generation.generate import generate, stats_path
     from .sim import make_env
 
     cfg = options.build(GenerationConfig, args)
     cameras = _cameras(args.camera_obs)
+    check_input(args.source, "generate", cfg.task)
     sources = load_sources(args.source)
     env = make_env(cfg.task)
     stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers,
@@ -178,8 +184,10 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     from .dataset.hdf5 import load_sources
     from .keypoints.command import annotated_scene, source_scene
+    from .dataset.validate import check_input
     from .segmentation.analyze import analyze_sources, write_prompts
 
+    check_input(args.source, "analyze", args.task)
     first = load_sources(args.source)[0]
     scene = partial(annotated_scene, first.states[0], first.model_xml)
     if args.print_prompt:
@@ -204,7 +212,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .generation.pipeline import run_pipeline
     from .report import write_report
 
+    from .dataset.validate import check_input
+
     cfg = options.build(RunConfig, args)
+    if cfg.source:
+        check_input(cfg.source, "inspect", cfg.source_task or cfg.task)
     summary = run_pipeline(cfg)
     report = write_report(cfg.out)
     for stage in ("stage1", "stage2", "mimicgen"):
@@ -261,8 +273,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- training (hybridgen.training)
 def _cmd_train(args: argparse.Namespace) -> int:
+    from .dataset.validate import check_input
     from .training.trainer import TrainRequest, train
 
+    check_input(args.dataset, "train", args.task)
     req = TrainRequest(
         dataset=args.dataset, out=args.out, algo=args.algo, obs=args.obs, seed=args.seed, preset=args.preset,
         epochs=args.epochs, eval_every=args.eval_every, eval_episodes=args.eval_episodes, eval_task=args.task,

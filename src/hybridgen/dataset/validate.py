@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import h5py
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import DatasetError, TaskError
+from ..tasks import get_task
 from .hdf5 import REQUIRED_DATAGEN_KEYS, REQUIRED_OBS_KEYS, _attr_str, demo_names, open_dataset
 
 _OBS_DIMS = {"robot0_eef_pos": 3, "robot0_eef_quat": 4, "robot0_gripper_qpos": 2}
@@ -172,6 +173,51 @@ def require(path: str | os.PathLike, command: str) -> Summary:
     return summary
 
 
+def check_input(path: str | os.PathLike, command: str, task: str | None = None) -> Summary:
+    """The one check every command runs on an input file before using it.
+
+    robomimic's contract (a readable file, ``actions`` in every demo, finite values...), the keys
+    ``command`` reads, and with ``task`` that the file was recorded for the same task family and
+    holds the poses of that task's objects. Raises :class:`DatasetError` naming file, key and value.
+    """
+    summary = require(path, command) if command in COMMAND_NEEDS else inspect(path)
+    if task is not None:
+        _check_task(path, task, command)
+    return summary
+
+
+def _check_task(path, task: str, command: str) -> None:
+    try:
+        spec = get_task(task)
+    except TaskError as exc:
+        raise DatasetError(f"--task {task!r}: {exc}") from None
+    with open_dataset(path) as f:
+        data = f["data"]
+        env_args = json.loads(_attr_str(data.attrs["env_args"]))
+        recorded = env_args.get("hybridgen_task")
+        if recorded is not None:
+            try:
+                family = get_task(str(recorded)).family
+            except TaskError:
+                family = None
+            if family != spec.family:
+                _fail(path, "data.attrs['env_args']['hybridgen_task']",
+                      f"is {recorded!r}; `hybridgen {command} --task {task}` expects a {spec.family} file")
+        elif spec.env_name != "HybridTable" and env_args.get("env_name") != spec.env_name \
+                and not str(env_args.get("env_name", "")).lower().startswith(spec.family.replace("_", "")):
+            _fail(path, "data.attrs['env_args']['env_name']",
+                  f"is {env_args.get('env_name')!r}; `hybridgen {command} --task {task}` expects {spec.env_name!r}")
+        for name in demo_names(f):
+            poses = data[name].get("datagen_info/object_poses")
+            if poses is None:
+                continue
+            lacking = [o for o in spec.object_names if o not in poses]
+            if lacking:
+                _fail(path, f"data/{name}/datagen_info/object_poses",
+                      f"holds {sorted(poses.keys())}; task {task} needs {', '.join(spec.object_names)} "
+                      f"(missing {', '.join(lacking)})")
+
+
 def _check_env_args(path, data: h5py.Group) -> str:
     if "env_args" not in data.attrs:
         _fail(path, "data", "missing attribute 'env_args'")
@@ -211,8 +257,12 @@ def _check_demo(path, name: str, g: h5py.Group, require_datagen: bool) -> _Demo:
             _fail(path, f"{where}/{key}", f"has {g[key].shape[0]} rows; num_samples is {n}")
     if g["actions"].ndim != 2 or g["actions"].shape[1] != 7:
         _fail(path, f"{where}/actions", f"shape {g['actions'].shape}; expected ({n}, 7)")
-    if not np.all(np.isfinite(g["actions"][()])):
-        _fail(path, f"{where}/actions", "contains NaN or inf")
+    actions = g["actions"][()]
+    bad = np.argwhere(~np.isfinite(actions))
+    if len(bad):
+        step, dim = (int(x) for x in bad[0])
+        _fail(path, f"{where}/actions", f"step {step} dimension {dim} is {actions[step, dim]}; expected finite values "
+                                        f"({len(bad)} non-finite entries)")
     missing = [k for k in OPTIONAL_KEYS if (k not in g.attrs if k == "model_file" else k not in g)]
     obs = _check_obs(path, where, g, n, require_datagen)
     dg_keys, labels = _check_datagen(path, where, g, n, require_datagen)
