@@ -116,9 +116,16 @@ class RRun:
 
 
 def plan_run(env: Simulator, ctx: ReplanContext, run: RRun, seed: int) -> np.ndarray:
-    """Targets for one R run (goal excluded: the D run begins there)."""
+    """Targets for one R run (goal excluded: the D run begins there).
+
+    A constraint program that raised, hit a sandbox limit or is quarantined fails the plan: the run
+    falls back to the transformed source poses, the program is quarantined for the rest of the run
+    (its later calls are refused at once), and the reason is counted like any planner failure.
+    """
     if ctx.planner is None:
         return linear_path(run.start, run.goal, run.steps)[:-1] if run.steps > 1 else run.goal[None]
+    if ctx.program is not None and ctx.program.quarantined:
+        return _failed(ctx, "constraint program quarantined", run)
     stage = ctx.stage_for_run(env, run.held, run.goal)
     held_idx = [i for i in ctx.held_indices(run.held) if not ctx.keypoints[i].on_hand]
     t0 = time.perf_counter()
@@ -128,13 +135,23 @@ def plan_run(env: Simulator, ctx: ReplanContext, run: RRun, seed: int) -> np.nda
         ee_index=ctx.ee_index,
     )
     ctx.seconds += time.perf_counter() - t0
-    ctx.calls += 1
+    errors = int(res.info.get("constraint_errors", 0) or 0)
+    if errors and ctx.program is not None:
+        ctx.program.quarantine(f"{errors} calls raised or hit a limit during planning")
+        return _failed(ctx, "constraint program error (quarantined)", run)
     if not res.success:
-        ctx.failures += 1
-        ctx.reasons[res.reason] = ctx.reasons.get(res.reason, 0) + 1
-        return run.fallback
+        return _failed(ctx, res.reason, run)
+    ctx.calls += 1
     poses = np.asarray(res.poses)
     return poses[:-1] if len(poses) > 1 else poses
+
+
+def _failed(ctx: ReplanContext, reason: str, run: RRun) -> np.ndarray:
+    """Count a failed (or refused) plan and fall back to the run's transformed source poses."""
+    ctx.calls += 1
+    ctx.failures += 1
+    ctx.reasons[reason] = ctx.reasons.get(reason, 0) + 1
+    return run.fallback
 
 
 def _free_stages(stages: list[Stage]) -> list[Stage]:
