@@ -37,3 +37,4 @@ def test_a_run_with_a_program_that_fails_in_planning_completes_and_counts_it(tmp
     assert reasons.get("constraint program error (quarantined)", 0) == 1  # the first failure quarantines it
     assert reasons.get("constraint program quarantined", 0) >= 1  # later carried runs are refused at once
     assert validate(out / "stage1.hdf5").num_demos >= 1 and validate(out / "stage2.hdf5").num_demos == 1
+    assert "constraint program error (quarantined)" in (out / "report.html").read_text()  # the report counts it too

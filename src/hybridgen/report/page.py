@@ -251,8 +251,11 @@ def planner_section(data: RunData) -> str:
                   "share of run time"], rows, {1, 2, 3, 4, 5, 6})
     cfg = data.summary.get("config", {}).get("planner", {})
     conf = ", ".join(f"{k} {cfg[k]}" for k in PLANNER_KEYS if k in cfg)
-    return (f"<section><h2>Planner statistics</h2>{tab}<p class='note'>One call per replanned R run; a failed plan "
-            f"falls back to the transformed source poses of that run. {esc(conf)}</p></section>")
+    why = [[f.name, reason, int(n)] for f in gen
+           for reason, n in sorted(f.stats.get("planner_failure_reasons", {}).items(), key=lambda kv: -kv[1])]
+    why_tab = _table(["file", "why a plan failed (quarantined programs included)", "count"], why, {2}) if why else ""
+    return (f"<section><h2>Planner statistics</h2>{tab}{why_tab}<p class='note'>One call per replanned R run; a "
+            f"failed plan falls back to the transformed source poses of that run. {esc(conf)}</p></section>")
 
 
 def video_section(clips: list[Clip], note: str) -> str:
