@@ -71,7 +71,7 @@ def test_planner_failure_reasons_are_counted_per_attempt_and_saved(monkeypatch):
     assert [o.planner_reasons for o in outs] == [{"goal pose unreachable": 1}] * 3
     stats = GenStats("square_d0", "grt")
     for o in outs:
-        gen_mod._account(stats, o, gen_mod.Counter(), None, None)
+        gen_mod._account_record(stats, gen_mod._record(o, 0.0))  # what a run logs and a resume re-reads
     assert stats.planner_failure_reasons == {"goal pose unreachable": 3}
     assert stats.as_dict()["planner_failure_reasons"] == {"goal pose unreachable": 3}
 
