@@ -127,6 +127,16 @@ class Preset(Protocol):
 
 
 # ----------------------------------------------------------------------------- algorithms
+def _apply_bc_gmm(config: Any, optim: Optim, gmm: GMM, l2_weight: float, actor_dims: tuple[int, ...]) -> Any:
+    """The part BC-RNN and BC-Transformer share: optimiser, GMM head, pure L2 loss, actor MLP; returns ``config.algo``."""
+    a = config.algo
+    optim.apply(a)
+    gmm.apply(a)
+    a.loss.l2_weight, a.loss.l1_weight, a.loss.cos_weight = l2_weight, 0.0, 0.0
+    a.actor_layer_dims = list(actor_dims)
+    return a
+
+
 @dataclass(frozen=True)
 class BCRNNPreset:
     """BC-RNN with a GMM head (robomimic ``bc`` with ``algo.rnn``)."""
@@ -147,11 +157,7 @@ class BCRNNPreset:
     robomimic_algo: str = "bc"
 
     def apply(self, config: Any) -> None:
-        a = config.algo
-        self.optim.apply(a)
-        self.gmm.apply(a)
-        a.loss.l2_weight, a.loss.l1_weight, a.loss.cos_weight = self.l2_loss_weight, 0.0, 0.0
-        a.actor_layer_dims = list(self.actor_layer_dims)
+        a = _apply_bc_gmm(config, self.optim, self.gmm, self.l2_loss_weight, self.actor_layer_dims)
         a.rnn.enabled = True
         a.rnn.rnn_type = self.rnn_type
         a.rnn.num_layers = self.rnn_layers
@@ -184,11 +190,7 @@ class BCTransformerPreset:
     robomimic_algo: str = "bc"
 
     def apply(self, config: Any) -> None:
-        a = config.algo
-        self.optim.apply(a)
-        self.gmm.apply(a)
-        a.loss.l2_weight, a.loss.l1_weight, a.loss.cos_weight = self.l2_loss_weight, 0.0, 0.0
-        a.actor_layer_dims = list(self.actor_layer_dims)
+        a = _apply_bc_gmm(config, self.optim, self.gmm, self.l2_loss_weight, self.actor_layer_dims)
         a.rnn.enabled = False
         a.transformer.enabled = True
         a.transformer.num_layers = self.layers
