@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,39 +17,11 @@ from hybridgen.segmentation.boundaries import subtask_segments
 from hybridgen.sim import make_env
 from hybridgen.tasks import get_task
 
+SQUARE_PROGRAM = (Path(__file__).parents[1] / "data" / "square_three_stage_program.py.txt").read_text()
+
 # Written against the numbered keypoint image of square_d0 (0 hand, 1 nut, 2 peg), as a chat model answers.
-ANSWER = '''Sure! Here are the stages for "pick up the square nut and place it onto the square peg".
-
-```python
-# Stage 1: grasp the nut. Stage 2: carry it above the peg. Stage 3: lower it onto the peg.
-num_stages = 3
-
-def stage1_subgoal_constraint1(end_effector, keypoints):
-    """Align the end-effector with the nut (keypoint 1)."""
-    return np.linalg.norm(end_effector - keypoints[1])
-
-def stage2_subgoal_constraint1(end_effector, keypoints):
-    """The nut is 10 cm above the peg top (keypoint 2)."""
-    offsetted_point = keypoints[2] + np.array([0.0, 0.0, 0.10])
-    return np.linalg.norm(keypoints[1] - offsetted_point)
-
-def stage2_path_constraint1(end_effector, keypoints):
-    """Keep holding the nut."""
-    return get_grasping_cost_by_keypoint_idx(1)
-
-def stage3_subgoal_constraint1(end_effector, keypoints):
-    """The nut is centred over the peg."""
-    return np.linalg.norm(keypoints[1][:2] - keypoints[2][:2]) - 0.01
-
-def stage3_path_constraint1(end_effector, keypoints):
-    """Keep holding the nut."""
-    return get_grasping_cost_by_keypoint_idx(1)
-
-grasp_keypoints = [1, -1, -1]
-release_keypoints = [-1, -1, 1]
-```
-
-Let me know if you want tighter tolerances.'''
+ANSWER = ("Sure! Here are the stages for \"pick up the square nut and place it onto the square peg\".\n\n"
+          f"```python\n{SQUARE_PROGRAM}```\n\nLet me know if you want tighter tolerances.")
 
 
 def test_a_bad_program_file_fails_before_anything_is_collected(tmp_path, capsys):

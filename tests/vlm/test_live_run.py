@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+from pathlib import Path
 
 import h5py
 import imageio.v3 as iio
@@ -29,39 +30,12 @@ from .conftest import Reply
 pytest.importorskip("openai")
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
+SQUARE_PROGRAM = (Path(__file__).parents[1] / "data" / "square_three_stage_program.py.txt").read_text()
+
 # the program a model writes against the numbered image of square_d0 (0 hand, 1 nut, 2 peg)
-PROGRAM = '''I split the task into three stages; grasping is its own stage.
-
-```python
-# Stage 1: grasp the nut. Stage 2: carry it above the peg. Stage 3: lower it onto the peg.
-num_stages = 3
-
-def stage1_subgoal_constraint1(end_effector, keypoints):
-    """Align the end-effector with the nut (keypoint 1)."""
-    return np.linalg.norm(end_effector - keypoints[1])
-
-def stage2_subgoal_constraint1(end_effector, keypoints):
-    """The nut is 10 cm above the peg top (keypoint 2)."""
-    offsetted_point = keypoints[2] + np.array([0.0, 0.0, 0.10])
-    return np.linalg.norm(keypoints[1] - offsetted_point)
-
-def stage2_path_constraint1(end_effector, keypoints):
-    """The robot must keep holding the nut."""
-    return get_grasping_cost_by_keypoint_idx(1)
-
-def stage3_subgoal_constraint1(end_effector, keypoints):
-    """The nut is centred over the peg."""
-    return np.linalg.norm(keypoints[1][:2] - keypoints[2][:2]) - 0.01
-
-def stage3_path_constraint1(end_effector, keypoints):
-    """The robot must keep holding the nut."""
-    return get_grasping_cost_by_keypoint_idx(1)
-
-grasp_keypoints = [1, -1, -1]
-release_keypoints = [-1, -1, 1]
-```
-
-Stage 2 keeps the grasp while moving; the release happens at the end of stage 3.'''
+PROGRAM = ("I split the task into three stages; grasping is its own stage.\n\n"
+           f"```python\n{SQUARE_PROGRAM}```\n\n"
+           "Stage 2 keeps the grasp while moving; the release happens at the end of stage 3.")
 
 
 def _chat(text: str) -> Reply:
