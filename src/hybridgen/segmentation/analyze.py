@@ -28,7 +28,9 @@ from ..vlm.backend import VLMBackend
 from ..vlm.registry import make_backend
 from ..vlm.media import INTERPOLATION_FACTOR, Image, Video
 from ..vlm.manual import WrittenRequest, write_index, write_request
+from ..vlm.segments import VideoSegment, video_segments
 from ..vlm.tasks import analyze_video, constraint_request, propose_constraints, video_request
+from .boundaries import subtask_segments
 from .labels import label_summary, labels_from_spans, spans, write_pose_labels
 from .labels_file import read_labels_file
 from .physics import DemoRecord, PhysicsLabelConfig, label_from_physics, label_subtasks
@@ -197,7 +199,8 @@ def analyze_sources(src: str | os.PathLike, task_name: str, *, vlm: str = "offli
     if program_file is not None:
         program = load_program(program_file)
     else:
-        program = _ask_program(backend, task, env, keypoint_image, _first_video(src, env, analyses, live, video_size))
+        video, segments = _query_video(src, env, analyses, live, video_size, task)
+        program = _ask_program(backend, task, env, keypoint_image, video, segments)
     save_program(src, program)
     if program_out is not None:
         with open(program_out, "w") as fh:
@@ -210,22 +213,39 @@ def _scene_image(keypoint_image, env) -> Image | None:  # noqa: ANN001 - array o
     return Image(np.asarray(image, dtype=np.uint8)) if image is not None else None
 
 
-def _first_video(src, env, analyses: list[DemoAnalysis], live: bool,  # noqa: ANN001
-                 size: tuple[int, int]) -> Video | None:
-    """The first demo's video for the constraint query (rendered when its labels came from a file)."""
+def query_segments(record: DemoRecord, task, video: Video) -> tuple[VideoSegment, ...]:  # noqa: ANN001 - TaskSpec
+    """The subtask segments of ``record`` on its video, for the constraint query.
+
+    From the subtask boundaries generation uses (term signals, no random offsets); a record
+    without term signals has none to show, so the query goes without segments.
+    """
+    if not record.signals:
+        return ()
+    spans = subtask_segments(record, task)
+    return video_segments(video, spans, [(s.description or s.object_ref, s.object_ref) for s in task.subtasks])
+
+
+def _query_video(src, env, analyses: list[DemoAnalysis], live: bool, size: tuple[int, int],  # noqa: ANN001
+                 task) -> tuple[Video | None, tuple[VideoSegment, ...]]:  # noqa: ANN001
+    """The first demo's video and subtask segments for the constraint query (video rendered when
+    its labels came from a file)."""
     if not live:
-        return None
-    if analyses and analyses[0].video is not None:
-        return analyses[0].video
+        return None, ()
     first = read_records(src)[0]
-    if first.states is None:
+    if analyses and analyses[0].video is not None:
+        video = analyses[0].video
+    elif first.states is None:
         raise SegmentationError(f"{first.name}: no stored states to render the video from")
-    return render_demo_video(env, first.states, DEFAULT_FPS, model_xml=first.model_xml, height=size[0], width=size[1])
+    else:
+        video = render_demo_video(env, first.states, DEFAULT_FPS, model_xml=first.model_xml, height=size[0],
+                                  width=size[1])
+    return video, query_segments(first, task, video)
 
 
-def _ask_program(backend: VLMBackend, task, env, keypoint_image, video: Video | None) -> ConstraintProgram:  # noqa: ANN001
+def _ask_program(backend: VLMBackend, task, env, keypoint_image, video: Video | None,  # noqa: ANN001
+                 segments: tuple[VideoSegment, ...]) -> ConstraintProgram:
     return propose_constraints(backend, task.name, task.description, image=_scene_image(keypoint_image, env),
-                               video=video).program
+                               video=video, segments=segments).program
 
 
 def write_prompts(src: str | os.PathLike, task_name: str, out_dir: str | os.PathLike, *,
@@ -258,7 +278,7 @@ def write_prompts(src: str | os.PathLike, task_name: str, out_dir: str | os.Path
     if kps is not None:
         write_record(Path(out_dir, KEYPOINTS_FILE), kps.record)
     image = Image(np.asarray(kps.image, dtype=np.uint8)) if kps is not None else _scene_image(keypoint_image, env)
-    req = constraint_request(task.name, task.description, image, videos[0])
+    req = constraint_request(task.name, task.description, image, videos[0], query_segments(records[0], task, videos[0]))
     written.append(write_request(req, out_dir, "constraints"))
     timing = {"fps": DEFAULT_FPS, "factor": INTERPOLATION_FACTOR}
     template = {"units": "seconds", "video": timing,
@@ -275,4 +295,5 @@ KEYPOINTS_FILE = "keypoints.json"
 
 
 __all__ = ["DemoAnalysis", "TaskObjects", "AnalysisResult", "analyze_sources", "analyze_file", "file_labels", "format_table",
-           "label_summary", "physics_labels", "read_records", "task_objects", "vlm_labels", "write_prompts"]
+           "label_summary", "physics_labels", "query_segments", "read_records", "task_objects", "vlm_labels",
+           "write_prompts"]

@@ -14,7 +14,7 @@ from typing import Callable, Union
 
 from ..errors import HybridGenError, VLMError
 from .cache import VLMCache, cache_key
-from .media import Image, Video
+from .media import Image, Video, VideoClip
 
 Media = Union[Image, Video]
 PURPOSES = ("video_analysis", "constraints")
@@ -141,7 +141,8 @@ def media_record(m: Media, file: str) -> dict:
     """How one image or video of a request is described in the cache and in written prompts."""
     timing = ({"fps": m.fps, "frames": m.num_frames, "factor": m.factor, "duration_s": m.duration} if isinstance(m, Video)
               else {"shape": list(m.rgb.shape)})
-    return {"kind": type(m).__name__.lower(), "sha256": m.sha256, "file": file, **timing}
+    clip = {"caption": m.caption, "start_s": m.start_s} if isinstance(m, VideoClip) else {}
+    return {"kind": type(m).__name__.lower(), "sha256": m.sha256, "file": file, **timing, **clip}
 
 
 def status_failure(backend: str, model: str, status: int | None, message: str,

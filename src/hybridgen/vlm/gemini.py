@@ -1,4 +1,7 @@
-"""Gemini through google-genai: the prompt, image and MP4 video in one generateContent call."""
+"""Gemini through google-genai: the prompt, image and MP4 video in one generateContent call.
+
+A subtask segment's clip goes as its own MP4 after a text part with its caption.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +9,7 @@ import os
 
 from ..errors import ConfigError, VLMError, require_package
 from .backend import Failure, VLMBackend, VLMRequest, retry_after, status_failure, transport_failure
+from .media import VideoClip
 
 DEFAULT_MODEL = "gemini-2.5-flash"
 KEY_VARS = ("GEMINI_API_KEY", "GOOGLE_API_KEY")
@@ -44,6 +48,8 @@ class GeminiBackend(VLMBackend):
         for m in request.media:
             data = m.encoded()
             total += len(data)
+            if isinstance(m, VideoClip):  # a subtask segment's clip: say which before it plays
+                parts.append(types.Part.from_text(text=m.caption))
             parts.append(types.Part.from_bytes(data=data, mime_type=m.mime))
         if total > MAX_INLINE_BYTES:
             raise VLMError(f"gemini: media total {total / 1e6:.1f} MB exceeds the {MAX_INLINE_BYTES // 2**20} MB "

@@ -174,6 +174,25 @@ class Video:
         return [(float(i / self.fps), self.frame(int(i))) for i in idx]
 
 
+@dataclass(frozen=True)
+class VideoClip(Video):
+    """A part of a longer video sent on its own, with the caption that says which part.
+
+    ``start_s`` is where the clip begins in the video it was cut from; backends that cannot
+    send video point the model at those times of the full video instead.
+    """
+
+    caption: str = ""
+    start_s: float = 0.0
+
+    @property
+    def sha256(self) -> str:
+        h = hashlib.sha256(b"clip")
+        h.update(f"{self.start_s!r}|{self.caption}|".encode())
+        h.update(Video.sha256.fget(self).encode())
+        return h.hexdigest()
+
+
 def interpolate_video(video: Video, factor: int = INTERPOLATION_FACTOR) -> Video:
     """The same video with ``factor``x as many frames at the same frame rate (``factor``x longer)."""
     if factor < 1:

@@ -1,7 +1,9 @@
 """Any OpenAI-compatible chat server (OpenAI, vLLM, Ollama...) via the openai client.
 
 Chat APIs take images, not video, so a video goes as up to ``max_frames`` sampled frames,
-each preceded by its timestamp, which keeps the answer in the video's seconds.
+each preceded by its timestamp, which keeps the answer in the video's seconds. A subtask
+segment's clip is named by its times in that video instead of being sampled again (one
+video's frames already span every segment; 48 more frames per clip would triple the request).
 """
 
 from __future__ import annotations
@@ -11,13 +13,19 @@ import os
 
 from ..errors import ConfigError, VLMError, require_package
 from .backend import Failure, VLMBackend, VLMRequest, retry_after, status_failure, transport_failure
-from .media import Image, Video, encode_png
+from .media import Image, Video, VideoClip, encode_png
 
 DEFAULT_MODEL = "gpt-4o"
 
 
 def _image_part(png: bytes) -> dict:
     return {"type": "image_url", "image_url": {"url": "data:image/png;base64," + base64.b64encode(png).decode()}}
+
+
+def _clip_note(clip: VideoClip) -> str:
+    """A subtask clip, named but not sent: its frames would spend the frame budget twice."""
+    end = clip.start_s + clip.duration
+    return f"{clip.caption} (not sent separately: see the frames at t = {clip.start_s:.2f} s to {end:.2f} s above)"
 
 
 class OpenAIBackend(VLMBackend):
@@ -54,6 +62,9 @@ class OpenAIBackend(VLMBackend):
         for m in request.media:
             if isinstance(m, Image):
                 parts.append(_image_part(m.encoded()))
+                continue
+            if isinstance(m, VideoClip):
+                parts.append({"type": "text", "text": _clip_note(m)})
                 continue
             assert isinstance(m, Video)
             frames = m.sample(self.params["max_frames"])

@@ -3,9 +3,14 @@
 Copied from the paper source (the text between the triple quotes of each listing). The
 constraint prompt ends with a "## Query" section whose task line is filled per task; the
 listing's stray closing brace after "Query Video:" is a LaTeX artefact and is left out.
+The per-subtask segments the paper pre-annotates on the video follow the query, when known.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+
+from .segments import VideoSegment
 
 VIDEO_ANALYSIS_PROMPT = '''Video Analysis:
             In this video, you will see a robotic arm performing a task. The robotic arm has a limited set of predefined skills: it can grasp objects and move them to predefined target locations.
@@ -147,6 +152,18 @@ Query Video:
 '''
 
 
-def constraint_prompt(task_description: str) -> str:
-    """The constraint-extraction prompt for one task text (image and video follow as media)."""
-    return CONSTRAINT_EXTRACTION_PROMPT + "\n" + _QUERY.format(task=task_description)
+_SEGMENTS = '''Query Video Segments (each subtask of the demonstration, pre-annotated: seconds and frame indices of the query video at {fps:g} fps, end exclusive; write each stage's constraints for the subtask segment it belongs to):
+{lines}
+'''
+
+
+def constraint_prompt(task_description: str, segments: Sequence[VideoSegment] = ()) -> str:
+    """The constraint-extraction prompt for one task text (image and video follow as media).
+
+    ``segments``: the demo video's pre-annotated subtask segments, listed after the query
+    (the paper pre-annotates them so constraints fit each subtask); none: the listing alone.
+    """
+    prompt = CONSTRAINT_EXTRACTION_PROMPT + "\n" + _QUERY.format(task=task_description)
+    if segments:
+        prompt += _SEGMENTS.format(fps=segments[0].fps, lines="\n".join(s.line() for s in segments))
+    return prompt

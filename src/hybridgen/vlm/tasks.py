@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..constraints import ConstraintProgram, parse_program
@@ -10,6 +11,7 @@ from .backend import VLMBackend, VLMRequest, VLMResponse
 from .media import INTERPOLATION_FACTOR, Image, Video, interpolate_video, seconds_to_steps
 from .parse import parse_intervals, quote
 from .prompts import VIDEO_ANALYSIS_PROMPT, constraint_prompt
+from .segments import VideoSegment, segment_clip
 
 
 @dataclass(frozen=True)
@@ -28,11 +30,15 @@ def video_request(video: Video, *, task: str | None = None, factor: int = INTERP
     return VLMRequest("video_analysis", VIDEO_ANALYSIS_PROMPT, (clip,), task)
 
 
-def constraint_request(task: str, description: str, image: Image | None = None,
-                       video: Video | None = None) -> VLMRequest:
-    """The constraint question exactly as sent: task text, then the keypoint image and a demo video."""
-    media = tuple(m for m in (image, video) if m is not None)
-    return VLMRequest("constraints", constraint_prompt(description), media, task)
+def constraint_request(task: str, description: str, image: Image | None = None, video: Video | None = None,
+                       segments: Sequence[VideoSegment] = ()) -> VLMRequest:
+    """The constraint question exactly as sent: task text and the video's subtask segments, then the
+    keypoint image, the demo video and one clip per segment (so each subtask can be watched alone)."""
+    if segments and video is None:
+        raise VLMError("subtask segments were given without the video they annotate")
+    clips = tuple(segment_clip(video, s) for s in segments) if video is not None else ()
+    media = tuple(m for m in (image, video) if m is not None) + clips
+    return VLMRequest("constraints", constraint_prompt(description, segments), media, task)
 
 
 def analyze_video(backend: VLMBackend, video: Video, num_steps: int, *, task: str | None = None,
@@ -53,9 +59,9 @@ class ProposedProgram:
 
 
 def propose_constraints(backend: VLMBackend, task: str, description: str, image: Image | None = None,
-                        video: Video | None = None) -> ProposedProgram:
-    """Ask for a constraint program (task text + keypoint image + demo video) and check it."""
-    resp = backend.ask(constraint_request(task, description, image, video))
+                        video: Video | None = None, segments: Sequence[VideoSegment] = ()) -> ProposedProgram:
+    """Ask for a constraint program (task text + keypoint image + demo video and its segments) and check it."""
+    resp = backend.ask(constraint_request(task, description, image, video, segments))
     origin = f"{resp.backend}:{resp.model}"
     try:
         program = parse_program(resp.text, origin=origin)
