@@ -315,6 +315,14 @@ def _cmd_add_images(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_lerobot(args: argparse.Namespace) -> int:
+    from .dataset.lerobot import export_lerobot
+
+    print(export_lerobot(args.dataset, args.out, fps=args.fps, repo_id=args.repo_id, videos=args.videos,
+                         overwrite=args.overwrite).text())
+    return 0
+
+
 def _add_training_commands(sub) -> None:  # noqa: ANN001 - argparse's private subparsers type
     from .training import ALGOS, OBS_KINDS, PRESET_NAMES
 
@@ -461,6 +469,17 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--videos", type=int, default=4, help="sample demo videos (0: none)")
     rp.add_argument("--video-size", type=int, default=128, help="video frame size in pixels")
     rp.set_defaults(fn=_cmd_report)
+
+    lr = sub.add_parser("export-lerobot", help="write a robomimic file as a LeRobot dataset (format v3.0: parquet, "
+                                               "mp4 with --videos) that LeRobot 0.4.x loads")
+    lr.add_argument("dataset")
+    lr.add_argument("--out", required=True, help="dataset folder (LeRobotDataset(REPO_ID, root=OUT))")
+    lr.add_argument("--fps", type=int, default=None, help="frames per second (default: env_args control_freq, else 20)")
+    lr.add_argument("--repo-id", dest="repo_id", default=None, help="OWNER/NAME for the card (default: hybridgen/<file stem>)")
+    lr.add_argument("--videos", action="store_true",
+                    help="encode obs/agentview_image and obs/robot0_eye_in_hand_image as h264 mp4 (observation.images.*)")
+    lr.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    lr.set_defaults(fn=_cmd_export_lerobot)
     _add_training_commands(sub)
     return p
 
