@@ -282,14 +282,23 @@ def test_videos_without_images_name_the_camera_key(tmp_path):
 
 def test_a_non_empty_out_needs_overwrite(src, tmp_path):
     out = tmp_path / "ds"
-    out.mkdir()
-    (out / "keep.txt").write_text("mine")
+    export_lerobot(src, out, fps=10)
     with pytest.raises(ConfigError, match=r"--out .*ds: folder exists and is not empty; pass --overwrite"):
         export_lerobot(src, out)
-    assert (out / "keep.txt").read_text() == "mine"
     export_lerobot(src, out, overwrite=True)
-    assert not (out / "keep.txt").exists() and (out / "meta/info.json").exists()
+    assert json.loads((out / "meta/info.json").read_text())["fps"] == 20  # replaced
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]  # nothing left beside it
+
+
+def test_overwrite_replaces_only_an_earlier_export(src, tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(ConfigError, match=r"--out .*mine: not empty and not a LeRobot dataset"):
+        export_lerobot(src, out, overwrite=True)
+    assert (out / "keep.txt").read_text() == "mine"
+    with pytest.raises(ConfigError, match=r"holds the input"):
+        export_lerobot(src, src.parent, overwrite=True)
 
 
 def test_a_failure_half_way_leaves_nothing(tmp_path):

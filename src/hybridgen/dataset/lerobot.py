@@ -141,6 +141,8 @@ def export_lerobot(dataset: str | os.PathLike, out: str | os.PathLike, fps: int 
     pa = require_package("pyarrow", "lerobot")
     require_package("pyarrow.parquet", "lerobot", "pyarrow")
     repo_id = repo_id or f"hybridgen/{Path(dataset).stem}"
+    if Path(dataset).resolve().is_relative_to(out.resolve()):
+        raise ConfigError(f"--out {out}: holds the input {dataset}; choose a folder of its own")
     _check_options(out, fps, repo_id, overwrite)
     with open_dataset(dataset) as f:
         env_args = _env_args(dataset, f)
@@ -167,8 +169,12 @@ def _check_options(out: Path, fps: int | None, repo_id: str, overwrite: bool) ->
         raise ConfigError(f"--repo-id {repo_id!r}: expected OWNER/NAME (letters, digits, '.', '_', '-')")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ConfigError(f"--out {out}: folder exists and is not empty; pass --overwrite to replace it")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigError(f"--out {out}: folder exists and is not empty; pass --overwrite to replace it")
+        if not (out / "meta/info.json").is_file():  # --overwrite replaces an export, never any folder
+            raise ConfigError(f"--out {out}: not empty and not a LeRobot dataset (no meta/info.json); "
+                              "--overwrite only replaces an earlier export")
     if not out.parent.is_dir():
         raise ConfigError(f"--out {out}: parent folder {out.parent} does not exist")
 
