@@ -17,10 +17,12 @@ pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
 # sha256 of every demo's actions and states, rounded to 1e-7 (see _digest). The architecture refactor
 # (issue 13) kept all four; stage 1 / stage 2 changed once, on purpose, when `hybridgen run`'s default
-# execution became the paper's for both methods (issue 14).
+# execution became the paper's for both methods (issue 14). Stage 1 changed again when the planner stopped
+# refusing R runs whose ends are OSC targets beyond the arm's reach (exhaustive q7 IK scan, unreachable
+# ends pulled back to the nearest reachable pose: planning/kinematics.py, planning/replan.py).
 GOLDEN = {
     "source": "fc08f7aaa312759b",
-    "stage1": "819344207137f550",
+    "stage1": "ae438794d3e983fa",
     "stage2": "4eb5c0f40d96dfa8",
     "mimicgen": "327815c35eea9bc4",
 }

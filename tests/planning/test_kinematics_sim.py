@@ -79,3 +79,55 @@ def test_square_transport_segment(env):
     assert res.success, res.reason
     assert res.max_constraint_cost <= 0.01 and res.min_clearance_interior >= 0.0
     assert res.ik_feasible and np.all(res.gripper == 1.0)
+
+
+STRETCHED = [  # arm poses reached in a square_d0 source demo at the far peg (joint 2 near its 1.76 limit)
+    [0.1, 1.345, 0.054, -0.526, -0.049, 1.969, 0.907],
+    [0.105, 1.58, 0.044, -0.439, -0.053, 2.377, 0.914],
+    [0.156, 1.704, -0.261, -0.445, -0.004, 3.046, 1.066],
+]
+
+
+def _ik(env):
+    from hybridgen.planning import PandaIK
+
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.mj_data.qpos
+    mujoco.mj_kinematics(m, d)
+    return PandaIK.from_mujoco(m, d)
+
+
+def test_dense_scan_finds_stretched_poses_the_sampled_solve_misses(env):
+    ik = _ik(env)
+    missed = 0
+    for q in map(np.array, STRETCHED):
+        pose = ik.fk(q)
+        missed += ik.solve(pose, samples=36, interval_deg=360.0) is None
+        q_d = ik.solve(pose, samples=36, interval_deg=360.0, dense_deg=1.0)
+        assert q_d is not None
+        assert np.abs(ik.fk(q_d)[:3, 3] - pose[:3, 3]).max() < 1e-6
+        assert G.rotation_angle(ik.fk(q_d)[:3, :3], pose[:3, :3]) < 1e-6
+        assert np.all(q_d >= ik.q_min) and np.all(q_d <= ik.q_max)
+    assert missed >= 2  # the narrow q7 window the dense scan exists for
+
+
+def test_reachable_toward_keeps_reachable_goals_and_pulls_back_the_rest(env):
+    ik = _ik(env)
+    q0 = np.array(STRETCHED[0])
+    anchor = ik.fk(np.array([0.0, 0.6, 0.0, -2.0, 0.0, 2.6, 0.785]))
+    reach, frac = ik.reachable_toward(anchor, anchor, q0)
+    assert frac == 1.0 and np.allclose(reach, anchor)
+    far = anchor.copy()
+    far[:3, 3] += np.array([0.6, 0.0, 0.0])  # 60 cm further out: beyond the arm
+    assert ik.solve(far, q0, samples=36, interval_deg=360.0, dense_deg=1.0) is None
+    pulled, frac = ik.reachable_toward(far, anchor, q0)
+    assert 0.0 < frac < 1.0
+    assert ik.solve(pulled, q0, samples=36, interval_deg=360.0, dense_deg=1.0) is not None
+    expect = anchor[:3, 3] + frac * (far[:3, 3] - anchor[:3, 3])  # on the way from anchor, orientation kept
+    assert np.linalg.norm(pulled[:3, 3] - expect) < 1e-9
+    assert G.rotation_angle(pulled[:3, :3], anchor[:3, :3]) < 1e-9
+    # bisection: a pose 2/256 of the way further is unreachable (to the 1/256 resolution of 8 halvings)
+    nudged = anchor.copy()
+    nudged[:3, 3] = anchor[:3, 3] + min(1.0, frac + 2 / 256) * (far[:3, 3] - anchor[:3, 3])
+    assert ik.solve(nudged, q0, samples=36, interval_deg=360.0, dense_deg=1.0) is None

@@ -96,3 +96,27 @@ def _cfg():
     from hybridgen.planning import PlannerConfig
 
     return PlannerConfig()
+
+
+def test_a_goal_beyond_reach_is_pulled_back_to_the_nearest_reachable_pose(segments):
+    """A demo's saturated OSC target can lie outside the arm: plan to where the arm can get."""
+    from hybridgen.planning import PlannerConfig
+    from hybridgen.planning.replan import plan_replannable, prepare_replannable
+
+    env, segs = segments
+    seg = next(s for s in segs if s.held_indices and not s.note)
+    seg.apply(env)
+    kw = seg.plan_kwargs()
+    far = kw["goal"].copy()
+    far[:3, 3] += np.array([0.5, 0.0, 0.0])  # half a metre past the peg: outside the workspace
+    kw["goal"] = far
+    refused = plan_replannable(env, **{**kw, "cfg": PlannerConfig(reach_ends=False)})
+    assert not refused.success and refused.reason.startswith("goal pose unreachable")
+    prob = prepare_replannable(env, **{k: v for k, v in kw.items() if k != "cfg"})
+    assert 0.0 < prob.goal_kept < 1.0 and not prob.start_moved
+    on_line = prob.start[:3, 3] + prob.goal_kept * (far[:3, 3] - prob.start[:3, 3])
+    assert np.linalg.norm(prob.goal[:3, 3] - on_line) < 1e-9
+    res = plan_replannable(env, **kw)
+    assert res.success, res.reason
+    assert res.info["goal_kept"] == prob.goal_kept and res.ik_feasible
+    assert np.linalg.norm(res.poses[-1, :3, 3] - prob.goal[:3, 3]) < 0.005

@@ -143,6 +143,8 @@ def plan_run(env: Simulator, ctx: ReplanContext, run: RRun, seed: int) -> np.nda
         return _failed(ctx, res.reason, run)
     ctx.calls += 1
     poses = np.asarray(res.poses)
+    if res.info.get("goal_kept", 1.0) < 1.0:  # the plan stops short of a target beyond reach: keep its end
+        return poses
     return poses[:-1] if len(poses) > 1 else poses
 
 

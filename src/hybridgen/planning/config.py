@@ -52,6 +52,7 @@ class PlannerConfig:
     ik_joint_margin: float = 0.05  # rad from a joint limit before J_ik grows
     ik_q7_samples: int = 16  # q7 samples when tracking from the last solution fails
     ik_q7_interval_deg: float = 90.0
+    ik_dense_deg: float = 1.0  # q7 grid (deg) of the exhaustive IK scan at the ends and on the final path (0: off)
     ik_stride: int = 2  # IK on every k-th optimiser sample (all targets are checked at the end)
     # solver
     solver: str = "slsqp"
@@ -62,6 +63,8 @@ class PlannerConfig:
     constraint_tol: float = 1e-2  # a path-constraint cost <= this counts as satisfied
     goal_pos_tol: float = 0.005  # m
     goal_rot_tol: float = 0.0524  # rad (3 deg)
+    # targets beyond reach (a demo's saturated OSC goals): plan to the reachable pose nearest them (False: fail)
+    reach_ends: bool = True
     # diversity: try a seeded random detour of this scale (m) before the straight line (0: shortest path first)
     explore: float = 0.0
 
@@ -72,6 +75,8 @@ class PlannerConfig:
             raise ConfigError(f"sdf_backend={self.sdf_backend!r}: expected one of {SDF_BACKENDS}")
         if self.explore < 0:
             raise ConfigError(f"explore={self.explore}: expected >= 0 (m)")
+        if self.ik_dense_deg < 0:
+            raise ConfigError(f"ik_dense_deg={self.ik_dense_deg}: expected >= 0 (deg; 0 turns the scan off)")
         for name in ("w_path", "w_collision", "w_length", "w_ik"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name}={getattr(self, name)}: weights must be >= 0")

@@ -46,6 +46,7 @@ class PandaIK:
     def __init__(self, base_pose: np.ndarray | None = None, site_offset: np.ndarray | None = None):
         fk_mod = _frankik()
         self._fk, self._ik, self._ik_sample = fk_mod.fk, fk_mod.ik, fk_mod.ik_sample_q7
+        self._ik_full = fk_mod.ik_full
         self.q_min = np.asarray(fk_mod.q_min_panda, dtype=float)
         self.q_max = np.asarray(fk_mod.q_max_panda, dtype=float)
         self.base = np.eye(4) if base_pose is None else np.asarray(base_pose, dtype=float)
@@ -82,26 +83,68 @@ class PandaIK:
         return self.base_inv @ pose @ self.site_inv @ _HAND_INV
 
     def solve(
-        self, pose: np.ndarray, q_ref: np.ndarray | None = None, samples: int = 16, interval_deg: float = 90.0
+        self, pose: np.ndarray, q_ref: np.ndarray | None = None, samples: int = 16, interval_deg: float = 90.0,
+        dense_deg: float | None = None,
     ) -> np.ndarray | None:
-        """Joints for a world grip-site pose, nearest q_ref (q7 kept, else sampled); None if none."""
+        """Joints for a world grip-site pose, nearest q_ref (q7 kept, else sampled, else the dense
+        scan when ``dense_deg`` is given); None if none."""
         q_ref = Q_HOME if q_ref is None else np.asarray(q_ref, dtype=float)
         x = np.ascontiguousarray(self._ik_input(pose))
-        return self._solve_local(x, x @ _HAND, q_ref, samples, interval_deg)
+        return self._solve_local(x, x @ _HAND, q_ref, samples, interval_deg, dense_deg)
 
     def _solve_local(
-        self, x: np.ndarray, target_f: np.ndarray, q_ref: np.ndarray, samples: int, interval_deg: float
+        self, x: np.ndarray, target_f: np.ndarray, q_ref: np.ndarray, samples: int, interval_deg: float,
+        dense_deg: float | None = None,
     ) -> np.ndarray | None:
         q = self._ik(x, q_ref, float(q_ref[6]))
         if self._ok(q, target_f):
             return q
+        best = self._nearest(self._ik_sample(x, q_ref, False, samples, interval_deg, False), target_f, q_ref)
+        if best is None and dense_deg:
+            best = self._dense(x, target_f, q_ref, dense_deg)
+        return best
+
+    def _nearest(self, candidates, target_f: np.ndarray, q_ref: np.ndarray) -> np.ndarray | None:  # noqa: ANN001
         best, best_d = None, np.inf
-        for q in self._ik_sample(x, q_ref, False, samples, interval_deg, False):
+        for q in candidates:
             if self._ok(q, target_f):
                 d = float(np.dot(q - q_ref, q - q_ref))
                 if d < best_d:
                     best, best_d = q, d
         return best
+
+    def _dense(self, x: np.ndarray, target_f: np.ndarray, q_ref: np.ndarray, step_deg: float) -> np.ndarray | None:
+        """Every IK branch on a q7 grid over joint 7's whole range, nearest q_ref.
+
+        Near full stretch (the far peg, a commanded target ahead of the hand) the q7 values
+        that keep joints 2 and 4 in range form a window a few degrees wide, which the
+        local solve and 16-36 random q7 samples miss: a robot pose reached in a source
+        demo failed that way 9 times in 245; a 1 deg grid found all 9 (~14 ms a scan).
+        """
+        grid = np.arange(self.q_min[6], self.q_max[6], np.radians(step_deg))
+        return self._nearest((q for q7 in grid for q in self._ik_full(x, q_ref, float(q7))), target_f, q_ref)
+
+    def reachable_toward(
+        self, pose: np.ndarray, anchor: np.ndarray, q_ref: np.ndarray, dense_deg: float = 1.0, iters: int = 8,
+    ) -> tuple[np.ndarray, float]:
+        """``pose`` if IK reaches it, else the reachable pose nearest it on the way from ``anchor``
+        (position lerp + rotation slerp, bisected): (pose, fraction of the way kept).
+
+        OSC targets are not robot poses: a scripted or human demo commands a delta up to 5 cm
+        and 30 deg ahead of the hand and lets the controller saturate, so a transformed target
+        can lie outside the arm's workspace although the arm got as close as it could.
+        ``anchor`` must be reachable; its fraction is 0.
+        """
+        if self.solve(pose, q_ref, samples=36, interval_deg=360.0, dense_deg=dense_deg) is not None:
+            return np.asarray(pose, dtype=float), 1.0
+        lo, hi = 0.0, 1.0
+        for _ in range(iters):
+            mid = 0.5 * (lo + hi)
+            if self.solve(_blend(anchor, pose, mid), q_ref, samples=36, interval_deg=360.0, dense_deg=dense_deg) is None:
+                hi = mid
+            else:
+                lo = mid
+        return _blend(anchor, pose, lo), lo
 
     def _ok(self, q: np.ndarray, target_f: np.ndarray) -> bool:
         """Within limits (NaN, frankik's 'no solution', fails the comparison) and FK-exact:
@@ -125,7 +168,7 @@ class PandaIK:
 
     def track(
         self, poses: np.ndarray, q_start: np.ndarray | None, margin: float = 0.05, samples: int = 16,
-        interval_deg: float = 90.0,
+        interval_deg: float = 90.0, dense_deg: float | None = None,
     ) -> IKResult:
         """IK along a pose sequence, each solve seeded by the previous one (same branch, q7 kept).
 
@@ -140,7 +183,7 @@ class PandaIK:
         xs = np.ascontiguousarray(targets @ _HAND_INV)  # frankik ik inputs
         q_prev = Q_HOME if q_start is None else np.asarray(q_start, dtype=float)
         for i in range(n):
-            q = self._solve_local(xs[i], targets[i], q_prev, samples, interval_deg)
+            q = self._solve_local(xs[i], targets[i], q_prev, samples, interval_deg, dense_deg)
             if q is None:
                 cost[i] = 1.0 + self.reach_excess(poses[i]) / 0.05
                 continue
@@ -148,6 +191,11 @@ class PandaIK:
             cost[i] = self.margin_cost(q, margin)
             q_prev = q
         return IKResult(qs, feas, cost)
+
+
+def _blend(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """Pose a fraction ``t`` of the way from ``a`` to ``b`` (lerp + slerp)."""
+    return G.make_pose((1.0 - t) * a[:3, 3] + t * b[:3, 3], G.slerp_rot(a[:3, :3], b[:3, :3], t))
 
 
 def joint_positions(model, data, joint_prefix: str = "robot0_joint") -> np.ndarray:

@@ -328,11 +328,11 @@ class PathPlanner:
             ik = PandaIK(scene.base_pose, scene.site_offset)
             q_start = scene.q if q_start is None else q_start
             if q_start is None:
-                q_start = ik.solve(start, samples=36, interval_deg=360.0)
+                q_start = ik.solve(start, samples=36, interval_deg=360.0, dense_deg=cfg.ik_dense_deg or None)
         prob = PathProblem(start, goal, scene, constraints, keypoints, held_keypoints, cfg, ik, q_start)
         x0 = np.zeros(prob.dim)
         if ik is not None:
-            reason = _endpoint_ik_failure(ik, start, goal, q_start)
+            reason = _endpoint_ik_failure(ik, start, goal, q_start, cfg.ik_dense_deg or None)
             if reason:
                 return self._finish(prob, x0, gripper, t0, False, reason, 0, straight=False)
         ev = prob.evaluate(x0)
@@ -394,7 +394,9 @@ def validate_path(
     clear_int = float(clear[away].min()) if away.any() else float("inf")
     joints, ik_ok, ik_frac = None, None, 1.0
     if prob.ik is not None:
-        tr = prob.ik.track(poses, prob.q_start, cfg.ik_joint_margin, cfg.ik_q7_samples, cfg.ik_q7_interval_deg)
+        tr = prob.ik.track(
+            poses, prob.q_start, cfg.ik_joint_margin, cfg.ik_q7_samples, cfg.ik_q7_interval_deg, cfg.ik_dense_deg or None
+        )
         joints, ik_ok, ik_frac = tr.q, bool(tr.feasible.all()), float(tr.feasible.mean())
     goal_err = (
         float(np.linalg.norm(poses[-1, :3, 3] - prob.goal[:3, 3])),
@@ -442,10 +444,12 @@ def _clean(ev: dict, cfg: PlannerConfig) -> bool:
     return ok_c and t["J_c"] == 0.0 and t["J_ik"] == 0.0 and bool(ev["ik_feasible"].all())
 
 
-def _endpoint_ik_failure(ik: PandaIK, start: np.ndarray, goal: np.ndarray, q_start: np.ndarray | None) -> str:
-    if q_start is None or ik.solve(start, q_start, samples=36, interval_deg=360.0) is None:
+def _endpoint_ik_failure(
+    ik: PandaIK, start: np.ndarray, goal: np.ndarray, q_start: np.ndarray | None, dense_deg: float | None = None
+) -> str:
+    if q_start is None or ik.solve(start, q_start, samples=36, interval_deg=360.0, dense_deg=dense_deg) is None:
         return f"start pose unreachable: no IK solution (link7 {ik.reach_excess(start):.3f} m beyond reach)"
-    if ik.solve(goal, q_start, samples=36, interval_deg=360.0) is None:
+    if ik.solve(goal, q_start, samples=36, interval_deg=360.0, dense_deg=dense_deg) is None:
         return f"goal pose unreachable: no IK solution (link7 {ik.reach_excess(goal):.3f} m beyond reach)"
     return ""
 

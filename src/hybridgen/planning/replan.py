@@ -135,6 +135,8 @@ class ReplanProblem:
     gripper: float
     q_start: np.ndarray | None
     scene_s: float
+    goal_kept: float = 1.0  # fraction of the way to the asked goal that is reachable (1: the goal itself)
+    start_moved: bool = False  # the asked start was unreachable: the plan starts at the hand
 
     def kwargs(self) -> dict:
         return dict(constraints=self.constraints, keypoints=self.keypoints, held_keypoints=self.held, gripper=self.gripper)
@@ -153,6 +155,7 @@ def prepare_replannable(
     held_bodies: Iterable[str] = (),
     gripper: float = -1.0,
     ee_index: int | None = 0,
+    cfg: PlannerConfig | None = None,
 ) -> ReplanProblem:
     """Scene snapshot, wrapped constraints, keypoints re-expressed at ``start`` and the IK seed (see module doc)."""
     t0 = time.perf_counter()
@@ -162,6 +165,7 @@ def prepare_replannable(
     scene = planning_scene(env, held_bodies)
     held_obj = [int(i) for i in held_indices]
     cons = [(_ProgramConstraint(c, frozenset(held_obj)) if _is_program_constraint(c) else c) for c in path_constraints]
+    start, goal, q_start, kept, moved = _reachable_ends(scene, start, goal, cfg or PlannerConfig())
     kp, moving = None, []
     if keypoints_world is not None:
         kp = np.array(keypoints_world, dtype=float).reshape(-1, 3)
@@ -178,13 +182,36 @@ def prepare_replannable(
             moving = sorted(set(moving) | {ee_index})
     elif held_obj:
         raise PlanningError("held_indices given without keypoints_world")
-    q_start = None
-    if scene.base_pose is not None:
-        off = np.linalg.norm(scene.ee_pose[:3, 3] - start[:3, 3]) > 0.005 or G.rotation_angle(scene.ee_pose[:3, :3], start[:3, :3]) > 0.05
-        if off:  # the arm is not at start (the robot lags its target, or the caller plans from elsewhere)
-            ik = PandaIK(scene.base_pose, scene.site_offset)
-            q_start = ik.solve(start, scene.q, samples=36, interval_deg=360.0)
-    return ReplanProblem(start, goal, scene, cons, kp, moving, float(gripper), q_start, time.perf_counter() - t0)
+    return ReplanProblem(
+        start, goal, scene, cons, kp, moving, float(gripper), q_start, time.perf_counter() - t0, kept, moved
+    )
+
+
+def _reachable_ends(
+    scene: PlanningScene, start: np.ndarray, goal: np.ndarray, cfg: PlannerConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float, bool]:
+    """(start, goal, IK seed at start, fraction of the way to the goal kept, start moved to the hand).
+
+    The ends of an R run are transformed OSC targets, which a demo may command beyond the arm's
+    reach (saturated deltas at the far peg): with ``reach_ends`` an unreachable start becomes the
+    hand's own pose and an unreachable goal the reachable pose nearest it on the way from start,
+    so IK judges the path instead of refusing it (the D run after it still gets its targets).
+    """
+    if scene.base_pose is None:
+        return start, goal, None, 1.0, False
+    dense = cfg.ik_dense_deg or None
+    ik = PandaIK(scene.base_pose, scene.site_offset)
+    q_start, moved = None, False
+    off = np.linalg.norm(scene.ee_pose[:3, 3] - start[:3, 3]) > 0.005 or G.rotation_angle(scene.ee_pose[:3, :3], start[:3, :3]) > 0.05
+    if off:  # the arm is not at start (the robot lags its target, or the caller plans from elsewhere)
+        q_start = ik.solve(start, scene.q, samples=36, interval_deg=360.0, dense_deg=dense)
+        if q_start is None and cfg.reach_ends and scene.q is not None:
+            start, moved = scene.ee_pose.copy(), True
+    kept = 1.0
+    seed = scene.q if q_start is None else q_start
+    if cfg.reach_ends and seed is not None:
+        goal, kept = ik.reachable_toward(goal, start, seed, dense or 1.0)
+    return start, goal, q_start, kept, moved
 
 
 def plan_replannable(
@@ -211,10 +238,13 @@ def plan_replannable(
     only inconsistent input raises :class:`~hybridgen.errors.PlanningError`.
     """
     t0 = time.perf_counter()
-    prob = prepare_replannable(env, start, goal, path_constraints, keypoints_world, held_indices, held_bodies, gripper, ee_index)
+    prob = prepare_replannable(
+        env, start, goal, path_constraints, keypoints_world, held_indices, held_bodies, gripper, ee_index, cfg
+    )
     res = PathPlanner(cfg).plan(prob.start, prob.goal, prob.scene, q_start=prob.q_start, seed=seed, **prob.kwargs())
     errors = prob.constraint_errors()
-    res.info.update(scene_s=prob.scene_s, wall_s=time.perf_counter() - t0, constraint_errors=errors)
+    res.info.update(scene_s=prob.scene_s, wall_s=time.perf_counter() - t0, constraint_errors=errors,
+                    goal_kept=prob.goal_kept, start_moved=prob.start_moved)
     if errors and res.success:
         res.reason = f"ok ({errors} constraint-program calls raised and counted as violated)"
     return res
