@@ -110,9 +110,14 @@ class CameraParams:
 
 
 class SimEnv:
-    """One robosuite scene of a task variant, with the operations data generation needs."""
+    """One robosuite scene of a task variant, with the operations data generation needs.
 
-    def __init__(self, task: TaskSpec, env_kwargs: dict | None = None):
+    ``fast_osc`` (default on) steps with :class:`~hybridgen.sim.fast_osc.FastOSC`: robosuite's
+    step and control law, bit for bit, at about twice the speed; off (or where it does not apply)
+    each step is robosuite's own ``env.step``.
+    """
+
+    def __init__(self, task: TaskSpec, env_kwargs: dict | None = None, fast_osc: bool = True):
         robosuite = _import_robosuite()
         self.task = task
         kwargs = dict(
@@ -134,6 +139,9 @@ class SimEnv:
         self.env = robosuite.make(task.env_name, **kwargs)
         self._remove_bodies(task.removed)
         self._obs: dict = self.env.reset()
+        from .fast_osc import FastOSC, unsupported  # imports robosuite: after _import_robosuite's quieting
+
+        self._fast = FastOSC(self.env) if fast_osc and unsupported(self.env) is None else None
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._xml: str | None = None
         self._base_xml: str | None = None  # captured before the first stored model replaces ours
@@ -438,7 +446,10 @@ class SimEnv:
         if action.shape != (7,):
             raise SimError(f"action has shape {action.shape}; expected (7,)")
         try:
-            self._obs, _, _, _ = self.env.step(action)
+            if self._fast is not None:
+                self._obs = self._fast.step(action)
+            else:
+                self._obs, _, _, _ = self.env.step(action)
             # robosuite's lite physics leaves poses and contacts one substep behind qpos;
             # recompute them so every record and check matches the stored state exactly
             mujoco.mj_forward(self.mj_model, self.mj_data)
@@ -617,10 +628,14 @@ def _fix_asset_paths(xml: str) -> str:
     return ET.tostring(tree, encoding="unicode")
 
 
-def make_env(task: str | TaskSpec, **env_kwargs) -> SimEnv:
-    """Build the simulator for a task variant name (see ``hybridgen tasks``)."""
+def make_env(task: str | TaskSpec, fast_osc: bool = True, **env_kwargs) -> SimEnv:
+    """Build the simulator for a task variant name (see ``hybridgen tasks``).
+
+    ``env_kwargs`` go to ``robosuite.make``; ``fast_osc=False`` steps with robosuite's own
+    controller loop (same results, about half the speed: see :class:`SimEnv`).
+    """
     spec = get_task(task) if isinstance(task, str) else task
-    return SimEnv(spec, env_kwargs or None)
+    return SimEnv(spec, env_kwargs or None, fast_osc=fast_osc)
 
 
 def env_args_json(env: SimEnv) -> str:
