@@ -2,10 +2,16 @@
 
 For each variant: collect (or reuse) 10 source demos on the family's D0 variant, run N generation attempts,
 then step the simulator through the same number of steps with the precomputed actions of
-the generated demos (the physics floor, same env, same run). Prints a table and ends with
-``RESULT square_d0=<rate> square_d1=<rate> square_d2=<rate> overhead=<ratio>``.
+the generated demos (the physics floor, same env, same run). With ``--osc both`` (default) each
+variant runs twice, stepped by robosuite's own controller loop and by the fast OSC path (the
+default, ``hybridgen.sim.fast_osc``), and the two runs' demos are compared bit for bit. Prints a
+table and ends with ``RESULT square_d0=<rate> ... overhead=<ratio> steps_per_s=<robosuite path>
+steps_per_s_fast=<fast path> cpu_steps_per_s[_fast]=... fast_speedup=<ratio> fast_identical=<0|1>``
+(rates and overhead: the default, fast path; steps_per_s: env steps per wall second of generation,
+cpu_steps_per_s: per CPU second of this process, i.e. per core whatever else runs on the machine;
+fast_speedup: the CPU-second ratio).
 
-    python bench/generation.py --attempts 100 [--task square_d0 ...] [--sources FILE]
+    python bench/generation.py --attempts 100 [--task square_d0 ...] [--sources FILE] [--osc both|fast|robosuite]
 """
 
 from __future__ import annotations
@@ -62,21 +68,30 @@ def _floor(env, episodes) -> float:
     return t
 
 
-def bench_task(task: str, sources, attempts: int, seed: int) -> dict:
-    env = make_env(task)
+def bench_task(task: str, sources, attempts: int, seed: int, fast_osc: bool = True) -> dict:
+    env = make_env(task, fast_osc=fast_osc)
+    env.reset(seed)
+    env.step(np.zeros(7))  # untimed: loads (or, first time on a machine, compiles) the fast path's numba kernel
     cfg = GenerationConfig(task=task, num=attempts, seed=seed)
     ok, steps, episodes = 0, 0, []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in range(attempts):
         r = run_attempt(env, sources, cfg, attempt_seed(seed, i))
         ok += r.success
         steps += r.steps
         ep = r.episode
         episodes.append((np.asarray(ep.states), np.asarray(ep.actions), ep.model_xml))
-    gen_s = time.perf_counter() - t0
+    gen_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     floor_s = _floor(env, episodes)
     env.close()
-    return {"task": task, "rate": ok / attempts, "attempts": attempts, "steps": steps, "gen_s": gen_s, "floor_s": floor_s}
+    return {"task": task, "osc": "fast" if fast_osc else "robosuite", "rate": ok / attempts, "attempts": attempts,
+            "steps": steps, "gen_s": gen_s, "cpu_s": cpu_s, "floor_s": floor_s, "episodes": episodes}
+
+
+def _same_demos(a: dict, b: dict) -> bool:
+    """Both runs wrote the same actions and states, bit for bit."""
+    return len(a["episodes"]) == len(b["episodes"]) and all(
+        np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) for x, y in zip(a["episodes"], b["episodes"]))
 
 
 def main() -> int:
@@ -85,6 +100,8 @@ def main() -> int:
     p.add_argument("--task", action="append", default=None)
     p.add_argument("--sources", default=None, help="source file (default: collect 10 on square_d0)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--osc", choices=("both", "fast", "robosuite"), default="both",
+                   help="step with the fast OSC path, robosuite's own loop, or both (compared)")
     args = p.parse_args()
     tasks = args.task or ["square_d0", "square_d1", "square_d2"]
     families = {t.rsplit("_d", 1)[0] for t in tasks}
@@ -92,23 +109,38 @@ def main() -> int:
         raise SystemExit(f"tasks of several families {sorted(families)}: run one family per call (sources are per family)")
     sources, src_path = _sources(args.sources, args.seed, tasks[0])
     print(f"sources: {len(sources)} demos from {src_path}; {args.attempts} attempts per task; cpu count {os.cpu_count()}")
-    rows = [bench_task(t, sources, args.attempts, args.seed) for t in tasks]
-    hdr = f"{'task':<11} {'success %':>9} {'MimicGen %':>10} {'s/attempt':>9} {'real MG s/att':>13} {'steps/s':>8} {'overhead':>8}"
+    modes = {"both": (False, True), "fast": (True,), "robosuite": (False,)}[args.osc]
+    runs = {(t, m): bench_task(t, sources, args.attempts, args.seed, fast_osc=m) for t in tasks for m in modes}
+    hdr = (f"{'task':<11} {'osc':<9} {'success %':>9} {'MimicGen %':>10} {'s/attempt':>9} {'real MG s/att':>13} "
+           f"{'steps/s':>8} {'steps/cpu-s':>11} {'overhead':>8}")
     print(hdr)
     print("-" * len(hdr))
-    total_gen = total_floor = 0.0
-    for r in rows:
+    for r in runs.values():
         spa = r["gen_s"] / r["attempts"]
         real = REAL_MIMICGEN_S_PER_ATTEMPT.get(r["task"])
         print(
-            f"{r['task']:<11} {100 * r['rate']:>9.1f} {PUBLISHED.get(r['task'], float('nan')):>10.1f} {spa:>9.2f} "
-            f"{(f'{real:.1f}' if real else '-'):>13} {r['steps'] / r['gen_s']:>8.1f} {r['gen_s'] / r['floor_s']:>8.2f}"
+            f"{r['task']:<11} {r['osc']:<9} {100 * r['rate']:>9.1f} {PUBLISHED.get(r['task'], float('nan')):>10.1f} "
+            f"{spa:>9.2f} {(f'{real:.1f}' if real else '-'):>13} {r['steps'] / r['gen_s']:>8.1f} "
+            f"{r['steps'] / r['cpu_s']:>11.1f} {r['gen_s'] / r['floor_s']:>8.2f}"
         )
-        total_gen += r["gen_s"]
-        total_floor += r["floor_s"]
-    overhead = total_gen / total_floor
+    main_mode = modes[-1]  # the fast path when it ran (the default), else robosuite's
+    rows = [runs[(t, main_mode)] for t in tasks]
+    overhead = sum(r["gen_s"] for r in rows) / sum(r["floor_s"] for r in rows)
     parts = " ".join(f"{r['task']}={r['rate']:.3f}" for r in rows)
-    print(f"RESULT {parts} overhead={overhead:.3f}")
+    def rate(m: bool, clock: str) -> float:
+        return sum(runs[(t, m)]["steps"] for t in tasks) / sum(runs[(t, m)][clock] for t in tasks)
+
+    extra = ""
+    for m, suffix in ((False, ""), (True, "_fast")):
+        if m in modes:
+            extra += f" steps_per_s{suffix}={rate(m, 'gen_s'):.1f} cpu_steps_per_s{suffix}={rate(m, 'cpu_s'):.1f}"
+    if len(modes) == 2:
+        same = all(_same_demos(runs[(t, False)], runs[(t, True)]) for t in tasks)
+        speedup = rate(True, "cpu_s") / rate(False, "cpu_s")
+        print(f"fast OSC / robosuite: {speedup:.2f}x env steps per CPU-second of generation "
+              f"({rate(True, 'gen_s') / rate(False, 'gen_s'):.2f}x wall); demos {'bit-identical' if same else 'DIFFER'}")
+        extra += f" fast_speedup={speedup:.3f} fast_identical={int(same)}"
+    print(f"RESULT {parts} overhead={overhead:.3f}{extra}")
     return 0
 
 
