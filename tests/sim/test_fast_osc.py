@@ -144,3 +144,21 @@ def test_uncovered_controller_steps_with_robosuite():
     env.reset(0)
     env.step(np.zeros(7))
     env.close()
+
+
+def test_observables_off_the_shared_clock_update_every_substep(pair):
+    """One observable at 10 Hz (the others at 20): the clock falls back to robosuite's pass per substep."""
+    ref, fast = pair
+    for env in (ref, fast):
+        env.env.modify_observable("robot0_eef_pos", "sampling_rate", 10)
+    try:
+        ref.reset(2)
+        fast.reset(2)
+        for k, a in enumerate(_actions(30, seed=8)):
+            ref.step(a)
+            fast.step(a)
+            _assert_same(ref, fast, f"step {k}")
+        assert fast._fast._clock._shared is None
+    finally:
+        for env in (ref, fast):
+            env.env.modify_observable("robot0_eef_pos", "sampling_rate", 20)

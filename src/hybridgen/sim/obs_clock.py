@@ -1,14 +1,14 @@
-"""robosuite's per-substep observable updates, run only on the substeps where one samples.
+"""robosuite's per-substep observable updates, with robosuite's pass only where one samples.
 
 ``MujocoEnv.step`` calls ``Observable.update`` on every observable at every physics substep
-(19 calls x 25 substeps per control step for Square). All but one or two of those calls only add
-the model timestep to a timer: an observable samples its sensor once per sampling period. When
-every enabled observable runs on one shared clock (same timer, period and delay: robosuite's defaults,
-all at the control rate, no delay), :class:`ObservableClock` runs that timer once and calls robosuite's
-``_update_observables`` only on the substeps where the timer says a sample or a period reset
-happens, with the timers set to what robosuite's own calls would have made them. Same floats, same
-order, same sensor values. Otherwise (random delays, mixed rates) it falls back to robosuite's call
-at every substep.
+(19 calls x 25 substeps per control step for Square). All but one of those calls only add the
+model timestep to a timer, or reset it at the end of a sampling period: an observable samples its
+sensor once per period. When every enabled observable runs on one shared clock (same timer, period
+and delay: robosuite's defaults, all at the control rate), :class:`ObservableClock` keeps that
+timer itself, with the same float operations, and calls robosuite's ``_update_observables`` only
+on the substeps where an observable samples, after setting every timer to what robosuite's own
+calls would have made it. Same floats, same order, same sensor values. Otherwise (random delays,
+mixed rates) it falls back to robosuite's call at every substep.
 """
 
 from __future__ import annotations
@@ -44,10 +44,14 @@ class ObservableClock:
             return
         ts = self.env.model_timestep
         t = self._t + ts
-        if (not self._sampled and self._period - self._delay >= t) or t >= self._period:
+        if not self._sampled and (self._period - self._delay >= t or t >= self._period):
             self._sync()
-            self.env._update_observables()
+            self.env._update_observables()  # someone samples: robosuite's own pass
             self.begin()  # a sample draws each observable's next delay: re-check that they still share one clock
+        elif t >= self._period:  # period over, sampled already: Observable.update only resets the timer
+            self._t, self._sampled = t % self._period, False
+            for o in self._shared:
+                o._sampled = False
         else:
             self._t = t
 
