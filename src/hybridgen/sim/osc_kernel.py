@@ -8,11 +8,16 @@ kernels, so one substep is one Python call. It is bit for bit robosuite's becaus
 * the elementwise steps are single IEEE operations (numba compiles without fast-math: no
   reassociation, no fused multiply-add), in robosuite's order;
 * the matrix-vector products are BLAS ``dgemv`` calls on the same shapes and layouts as
-  robosuite's ``np.dot`` (numba's BLAS gives the same bits here; ``tests/sim/test_fast_osc.py``
-  compares whole trajectories);
+  robosuite's ``np.dot`` (numba's BLAS, scipy's OpenBLAS, gives the same bits as numpy's for these
+  shapes; ``tests/sim/test_fast_osc.py`` compares whole trajectories on the machine it runs on and
+  ``bench/generation.py`` reports ``fast_identical``);
 * robosuite's kernels see the layouts robosuite gives them: C-ordered Jacobians and an F-ordered
   arm mass matrix (``M[idx, :][:, idx]``). Another layout is another compiled specialization and
   another BLAS call, with other rounding.
+
+numba caches the compiled kernel beside this file (a first run on a machine compiles it: seconds).
+The cache does not notice a change in robosuite's kernels; robosuite is pinned (1.5.2), and after an
+upgrade of it, delete ``__pycache__/osc_kernel.*``.
 
 One shortcut: robosuite subtracts the base-centre site's velocity from the grip site's. Callers use
 this kernel only for a fixed base, whose Jacobian is zero, so that velocity is a zero vector and is
