@@ -22,6 +22,7 @@ from ..errors import SimError  # noqa: E402
 from ..tasks import TaskSpec, get_task  # noqa: E402
 from . import legacy  # noqa: E402
 from .checks import get_check  # noqa: E402
+from .renderers import close_renderer, open_renderer  # noqa: E402
 from .state import SimState  # noqa: E402
 
 CONTROL_FREQ = 20
@@ -221,7 +222,7 @@ class SimEnv:
         if self._foreign:  # new scenes are this environment's, not a file's older robot model
             self.env.reset_from_xml_string(self._base_xml)
             self._foreign = False
-            self._renderers.clear()
+            self._close_renderers()
         self._place_fixtures(fixtures)
         self._xml = None
         self._obs = self.env.reset()
@@ -361,7 +362,7 @@ class SimEnv:
             if stored in self._resolved:
                 raise SimError(f"cannot reload the model resolved for a stored XML into {self.task.env_name}: {exc}") from exc
             self._load_foreign(stored, flat_len, exc)
-        self._renderers.clear()
+        self._close_renderers()
 
     def _load_foreign(self, stored: str, flat_len: int, error: Exception) -> None:
         """A stored model that does not load as written (robosuite 1.2-1.4 files).
@@ -554,9 +555,18 @@ class SimEnv:
         key = (height, width)
         r = self._renderers.get(key)
         if r is None or r.model is not self.mj_model:
-            r = mujoco.Renderer(self.mj_model, height=height, width=width)
+            if r is not None:
+                close_renderer(r)
+            r = open_renderer(self.mj_model, height, width)
             self._renderers[key] = r
         return r
+
+    def _close_renderers(self) -> None:
+        """Free the GL contexts now (a new model needs new renderers; dropped ones would be
+        freed by the garbage collector, possibly after the EGL display is gone)."""
+        for r in self._renderers.values():
+            close_renderer(r)
+        self._renderers.clear()
 
     def render(
         self, camera: str = "agentview", height: int = 84, width: int = 84, depth: bool = False, segmentation: bool = False
@@ -599,9 +609,8 @@ class SimEnv:
         return CameraParams(K=K, cam_to_world=G.make_pose(np.array(self.mj_data.cam_xpos[cid]), rot), height=height, width=width)
 
     def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
+        """Free the renderers' GL contexts and robosuite's sim."""
+        self._close_renderers()
         self.env.close()
 
 
