@@ -17,6 +17,7 @@ from pathlib import Path
 from . import options
 from .config import GenerationConfig, RunConfig
 from .errors import HybridGenError
+from .sources.collect import CollectConfig
 
 
 def _cmd_tasks(args: argparse.Namespace) -> int:
@@ -47,14 +48,15 @@ def _cmd_collect(args: argparse.Namespace) -> int:
     from .sim import make_env
     from .sources.collect import collect
 
+    cfg = options.build(CollectConfig, args)
     if os.path.exists(args.out):
         raise HybridGenError(f"{args.out} already exists; choose another --out")
     cameras = _cameras(args.camera_obs)
     env = make_env(args.task)
     writer = DatasetWriter(args.out, env.env_args())
     t0 = time.perf_counter()
-    demos, stats = collect(env, args.n, seed=args.seed, max_attempts=args.max_attempts, on_demo=writer.add,
-                           cameras=cameras)
+    demos, stats = collect(env, args.n, seed=cfg.seed, max_attempts=cfg.max_attempts, on_demo=writer.add,
+                           cameras=cameras, workers=cfg.workers)
     writer.close()
     d = stats.as_dict()
     print(
@@ -375,8 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--task", required=True)
     c.add_argument("-n", type=int, default=10)
     c.add_argument("--out", required=True)
-    c.add_argument("--seed", type=int, default=0)
-    c.add_argument("--max-attempts", type=int, default=None)
+    options.add_options(c, CollectConfig)
     c.add_argument("--video", action="store_true", help="also write <out>.mp4 of the first demos")
     c.add_argument("--video-demos", type=int, default=3)
     c.add_argument("--camera-obs", type=int, default=0, metavar="SIZE",
