@@ -1,0 +1,166 @@
+"""Why generation attempts fail, per subtask and per cause: HybridGen-paper vs MimicGen-paper, same seeds.
+
+Both sides run in the paper's execution from what ``bench/compare.py`` stored (``--compare-out``):
+MimicGen from ``OUT/sources/<family>.hdf5`` (10 analysed sources), HybridGen's stage 2 from its
+stage-1 pool ``OUT/<task>/hg_paper/stage1.hdf5``, on the same ``--attempts`` attempt seeds as
+the compare cells. Every failed attempt gets one cause, read from its per-step record:
+
+- ``grasp missed, hand lagged``: a grasp subtask's signal never fired and, when the fingers
+  closed, the hand was more than ``--lag`` from its commanded target (it had not got there);
+- ``grasp missed``: the same with the hand on its target;
+- ``dropped, hand lagged at the close`` / ``dropped in the hand``: the held object moved more than
+  3 cm away from the grip site while the fingers stayed closed (a grasp that fired but did not
+  hold, or a slip in transport), with or without the hand lagging its target when it closed;
+- ``placed off the source``: the last subtask ended with the held object more than ``--tol``
+  from where the chosen source left it relative to the target object;
+- ``placed like the source``: within ``--tol`` of it, yet no success (contact, settling).
+
+    python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json]
+
+Last line: RESULT hg_success=<x> mg_success=<x> hg_dropped=<n> mg_dropped=<n> hg_placed_off=<n> mg_placed_off=<n>
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from hybridgen import geometry as G
+from hybridgen.config import ExecutionConfig, GenerationConfig
+from hybridgen.dataset.hdf5 import SourceDemo, load_sources
+from hybridgen.generation.attempt import AttemptResult, attempt_seed, run_attempt
+from hybridgen.generation.pipeline import hybrid_generation
+from hybridgen.sim import Simulator, make_env
+from hybridgen.tasks import TaskSpec
+
+CAUSES = ("grasp missed, hand lagged", "grasp missed", "dropped, hand lagged at the close", "dropped in the hand",
+          "placed off the source", "placed like the source")
+DROP = 0.03  # m the held object may move away from the grip site before it counts as dropped
+
+
+def _first_close(grip: np.ndarray, a: int, b: int) -> int | None:
+    idx = np.flatnonzero(grip[a:b] > 0)
+    return a + int(idx[0]) if len(idx) else None
+
+
+def _dropped(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> int | None:
+    """First subtask in which the held object left the closed hand, else None."""
+    eef, grip = np.asarray(ep.eef_pose), np.asarray(ep.gripper_action).ravel()
+    for k, (a, b) in enumerate(bounds):
+        held = task.held_in(k)
+        if not held or b <= a:
+            continue
+        d = np.linalg.norm(np.asarray(ep.object_poses[held])[a:b, :3, 3] - eef[a:b, :3, 3], axis=1)
+        closed = grip[a:b] > 0
+        if closed.any() and (d[closed] - d[closed][0]).max() > DROP:
+            return k
+    return None
+
+
+def _placement_error(ep, task: TaskSpec, src: SourceDemo) -> float:
+    """Distance (m) between where the held object ended, seen from the target object, and where the source left it."""
+    k = len(task.subtasks) - 1
+    held, ref = task.held_in(k), task.subtasks[k].object_ref
+    if not held:
+        return float("nan")
+    now = G.pose_inv(np.asarray(ep.object_poses[ref])[-1]) @ np.asarray(ep.object_poses[held])[-1]
+    want = G.pose_inv(src.object_poses[ref][-1]) @ src.object_poses[held][-1]
+    return float(np.linalg.norm(now[:3, 3] - want[:3, 3]))
+
+
+def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_tol: float, tol: float) -> dict:
+    """Cause and measurements of one attempt (cause None for a success)."""
+    ep = r.episode
+    edges = np.concatenate([[0], np.cumsum(r.subtask_steps)]).astype(int)
+    bounds = list(zip(edges[:-1], edges[1:]))
+    grip = np.asarray(ep.gripper_action).ravel()
+    out = {"success": bool(r.success), "sources": list(map(int, r.src_demo_inds)), "failed_subtask": r.failed_subtask}
+    grasp_k = next((k for k in range(len(bounds)) if k + 1 < len(task.subtasks) and task.held_in(k + 1)), None)
+    c = _first_close(grip, *bounds[grasp_k]) if grasp_k is not None else None
+    lag = float(np.linalg.norm(np.asarray(ep.target_pose)[c, :3, 3] - np.asarray(ep.eef_pose)[c, :3, 3])) if c is not None else float("nan")
+    out["lag_at_close_m"] = lag
+    out["placement_error_m"] = _placement_error(ep, task, sources[r.src_demo_inds[-1]])
+    if r.success:
+        out["cause"] = None
+    elif r.failed_subtask is not None and r.failed_subtask == grasp_k:
+        out["cause"] = CAUSES[0] if lag > lag_tol else CAUSES[1]
+    elif _dropped(ep, task, bounds) is not None:
+        out["cause"] = CAUSES[2] if lag > lag_tol else CAUSES[3]
+    else:
+        out["cause"] = CAUSES[4] if out["placement_error_m"] > tol else CAUSES[5]
+    out["subtask"] = r.failed_subtask if r.failed_subtask is not None else len(task.subtasks) - 1
+    return out
+
+
+def trace(env: Simulator, sources: list[SourceDemo], cfg: GenerationConfig, n: int, lag: float, tol: float) -> list[dict]:
+    rows = []
+    for i in range(n):
+        r = run_attempt(env, sources, cfg, attempt_seed(cfg.seed, i))
+        rows.append({"attempt": i, **classify(r, env.task, sources, lag, tol)})
+    return rows
+
+
+def _median(rows: list[dict], key: str, ok: bool) -> float:
+    v = [x[key] for x in rows if x["success"] == ok and np.isfinite(x[key])]
+    return float(np.median(v)) if v else float("nan")
+
+
+def report(task: str, res: dict[str, list[dict]]) -> str:
+    n = len(next(iter(res.values())))
+    lines = [f"{task}: {n} attempts per side, same attempt seeds, paper execution",
+             f"{'cause':<34}" + "".join(f"{m:>16}" for m in res)]
+    lines.append(f"{'success':<34}" + "".join(f"{sum(x['success'] for x in r):>16}" for r in res.values()))
+    for cause in CAUSES:
+        lines.append(f"{cause:<34}" + "".join(f"{sum(x['cause'] == cause for x in r):>16}" for r in res.values()))
+    for key, name in (("lag_at_close_m", "hand lag at the grasp, mm"), ("placement_error_m", "placement vs source, mm")):
+        for ok in (True, False):
+            cells = "".join(f"{1000 * _median(r, key, ok):>16.1f}" for r in res.values())
+            lines.append(f"{name + (' (ok)' if ok else ' (fail)'):<34}" + cells)
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--task", default="square_d2")
+    p.add_argument("--attempts", type=int, default=100)
+    p.add_argument("--compare-out", required=True, help="bench/compare.py's OUT (sources and the hg_paper stage-1 pool)")
+    p.add_argument("--seed", type=int, default=0, help="attempt seeds (compare's stage-2 seed)")
+    p.add_argument("--lag", type=float, default=0.01, help="m: a hand further than this from its target at the close lagged")
+    p.add_argument("--tol", type=float, default=0.01, help="m: placement error that counts as off the source")
+    p.add_argument("--out", default=None, help="JSON with every attempt's cause and measurements")
+    a = p.parse_args(argv)
+    root = Path(a.compare_out)
+    env = make_env(a.task)
+    family = env.task.family
+    pool, src = root / a.task / "hg_paper" / "stage1.hdf5", root / "sources" / f"{family}.hdf5"
+    for f in (pool, src):
+        if not f.exists():
+            sys.exit(f"{f}: missing; run bench/compare.py --cells {a.task}:hg_paper --out {root} first")
+    base = GenerationConfig(task=a.task, seed=a.seed, execution=ExecutionConfig.preset("paper"))
+    sides = {"hybridgen": (replace(hybrid_generation(base, "grt", base.execution), replan="none"), load_sources(pool)),
+             "mimicgen": (base, load_sources(src))}
+    t0 = time.perf_counter()
+    res = {m: trace(env, s, cfg, a.attempts, a.lag, a.tol) for m, (cfg, s) in sides.items()}
+    env.close()
+    print(report(a.task, res))
+    print(f"{time.perf_counter() - t0:.0f} s")
+    if a.out:
+        Path(a.out).write_text(json.dumps(res, indent=1))
+    hg, mg = res["hybridgen"], res["mimicgen"]
+    cnt = {m: Counter(x["cause"] for x in r) for m, r in res.items()}
+    print(f"RESULT hg_success={np.mean([x['success'] for x in hg]):.3f} mg_success={np.mean([x['success'] for x in mg]):.3f} "
+          f"hg_dropped={cnt['hybridgen'][CAUSES[2]] + cnt['hybridgen'][CAUSES[3]]} "
+          f"mg_dropped={cnt['mimicgen'][CAUSES[2]] + cnt['mimicgen'][CAUSES[3]]} "
+          f"hg_placed_off={cnt['hybridgen'][CAUSES[4]]} mg_placed_off={cnt['mimicgen'][CAUSES[4]]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
