@@ -176,7 +176,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 def _cmd_keypoints(args: argparse.Namespace) -> int:
     from .keypoints.command import run_keypoints
 
-    rec = run_keypoints(args.task, args.seed, args.clip, args.out, args.json, bandwidth=args.bandwidth)
+    rec = run_keypoints(args.task, args.seed, args.clip, args.out, args.json, bandwidth=args.bandwidth,
+                        part_size=args.part_size)
     print(f"{len(rec['keypoints'])} keypoints ({rec['source']}) -> {args.out}" + (f", {args.json}" if args.json else ""))
     return 0
 

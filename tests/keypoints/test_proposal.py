@@ -42,7 +42,8 @@ def test_mask_proposal_on_surfaces_and_numbered(scene):
     objects = {"red": ids["boxA"], "blue": ids["boxB"]}
     res = propose_keypoints(obs, model, data, objects, _cfg(), eef_site="grip")
     kps = res.keypoints
-    assert kps.source == "mask" and res.heatmap is None and res.candidates == 10
+    # a 10 cm cube (13 cm seen across) and a 16 cm bar: ceil(extent / 4 cm) = 4 parts each
+    assert kps.source == "mask" and res.heatmap is None and res.candidates == 8
     assert [k.keypoint.index for k in kps.detections] == list(range(len(kps)))
     k0 = kps.detections[0]
     assert k0.mujoco_body == "hand" and k0.keypoint.body == "end_effector" and np.allclose(k0.world, [0.0, 0.1, 0.4])
@@ -56,14 +57,38 @@ def test_mask_proposal_on_surfaces_and_numbered(scene):
     # numbered by image position (rows, then columns)
     rows = [k.pixel[1] for k in rest]
     assert rows == sorted(rows)
-    # Mean Shift at 0.06 m leaves no two keypoints of the set closer than the bandwidth
+    assert sum(k.mujoco_body == "boxA" for k in rest) == 4 and sum(k.mujoco_body == "boxB" for k in rest) == 4
+    # Mean Shift at 1.5 cm leaves no two keypoints of the set closer than the bandwidth
     pts = kps.world[1:]
     gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts))
-    assert gaps.min() >= 0.06 - 1e-9
-    # a small bandwidth keeps more of the 10 candidates
-    finer = propose_keypoints(obs, model, data, objects, _cfg(bandwidth=0.02), eef_site="grip").keypoints
-    assert len(finer) > len(kps)
+    assert gaps.min() >= 0.015 - 1e-9
+    # a 6 cm bandwidth (one keypoint per object, the old default) merges parts
+    coarse = propose_keypoints(obs, model, data, objects, _cfg(bandwidth=0.06), eef_site="grip").keypoints
+    assert len(coarse) < len(kps)
     json.dumps(kps.to_dict())
+
+
+def test_keypoints_per_object_grow_with_its_extent(scene):
+    from hybridgen.keypoints.proposal import extent
+
+    model, data, obs, ids = scene
+    objects = {"red": ids["boxA"], "blue": ids["boxB"]}
+
+    def per_body(**kw):
+        kps = propose_keypoints(obs, model, data, objects, _cfg(**kw), eef_site="grip").keypoints
+        return [sum(k.body_id == ids[b] for k in kps.detections) for b in ("boxA", "boxB")]
+
+    assert per_body(part_size=1.0) == [1, 1]  # a part bigger than either box: one keypoint each
+    assert per_body(part_size=0.07) == [2, 3]  # 13 cm / 7 -> 2, 16 cm / 7 -> 3
+    assert per_body(part_size=0.01, clusters_per_object=5) == [5, 5]  # capped
+    # extent is the principal-axis spread: a 10 x 2 x 1 cm slab of points measures ~10 cm whatever its rotation
+    rng = np.random.default_rng(0)
+    slab = rng.uniform([-0.05, -0.01, -0.005], [0.05, 0.01, 0.005], (2000, 3))
+    c, s_ = np.cos(0.6), np.sin(0.6)
+    rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    assert abs(extent(slab @ rot.T) - 0.096) < 0.003
+    with pytest.raises(ConfigError, match="part_size"):
+        ProposalConfig(part_size=0.0)
 
 
 def test_mask_proposal_is_deterministic(scene):

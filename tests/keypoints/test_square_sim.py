@@ -102,12 +102,16 @@ def test_clip_source_end_to_end_with_random_model(square):
     assert a.heatmap.shape == (128, 128) and np.isfinite(a.heatmap).all()
     assert np.array_equal(a.heatmap, b.heatmap) and a.keypoints.to_dict() == b.keypoints.to_dict()
     kps = a.keypoints
-    assert kps.source == "clip:ViT-B-32" and a.candidates == 10 and len(kps) >= 2
+    # CLIP ranks the mask candidates (the same points), it does not propose other ones
+    masks = propose_keypoints(obs, model, data, ids)
+    assert kps.source == "clip:ViT-B-32" and a.candidates == masks.candidates and len(kps) == len(masks.keypoints)
+    mask_pts = {tuple(np.round(p, 9)) for p in masks.keypoints.world[1:]}
     assert set(kps.bodies[1:]) <= {"SquareNut_main", "peg1"}
     for k in kps.detections[1:]:
         assert body_surface_distance(model, data, k.body_id, k.world, group=1) < 0.01
     scores = [k.score for k in kps.detections[1:]]
     assert scores == sorted(scores, reverse=True)
+    assert sum(tuple(np.round(p, 9)) in mask_pts for p in kps.world[1:]) >= len(kps) - 2  # ties may pick another member
 
 
 def test_run_keypoints_command_writes_png_and_json(tmp_path):

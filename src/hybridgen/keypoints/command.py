@@ -33,13 +33,14 @@ def build_encoder(clip: str | None, device: str = "cpu", input_size: int | None 
 
 def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: str | Path = "kp.png",
                   out_json: str | Path | None = "kp.json", camera: str = "agentview", height: int = 256,
-                  width: int = 256, bandwidth: float = 0.06, heatmap_png: str | Path | None = None,
-                  env=None) -> dict:
+                  width: int = 256, bandwidth: float | None = None, heatmap_png: str | Path | None = None,
+                  env=None, part_size: float | None = None) -> dict:
     """Propose keypoints for ``task`` at reset ``seed``; returns the JSON record it writes.
 
     ``clip`` (``MODEL[:WEIGHTS]``) selects the CLIP source; without it the simulator's
     instance masks are used (no weights can be downloaded on these machines). ``env``
-    reuses an existing ``hybridgen.sim`` env instead of building one.
+    reuses an existing ``hybridgen.sim`` env instead of building one. ``bandwidth`` /
+    ``part_size`` override :class:`ProposalConfig`'s (None: its defaults, the ones ``run`` uses).
     """
     if height < 32 or width < 32:
         raise ConfigError(f"image size {height}x{width}: expected at least 32x32")
@@ -49,7 +50,8 @@ def run_keypoints(task: str, seed: int = 0, clip: str | None = None, out_png: st
         env = make_env(task)
     try:
         env.reset(seed)
-        result, obs = extract_from_env(env, camera, height, width, ProposalConfig(bandwidth=bandwidth),
+        over = {k: v for k, v in (("bandwidth", bandwidth), ("part_size", part_size)) if v is not None}
+        result, obs = extract_from_env(env, camera, height, width, ProposalConfig(**over),
                                        encoder, source_name=f"clip:{encoder.name}" if encoder else None)
         named = bundled_named_keypoints(env)
     finally:

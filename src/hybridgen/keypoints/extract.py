@@ -20,6 +20,7 @@ from .proposal import (
     heatmap_candidates,
     mask_candidates,
     merge_candidates,
+    score_candidates,
     table_workspace,
 )
 from .relevance import DenseEncoder, relevance_heatmap
@@ -50,9 +51,10 @@ def propose_keypoints(obs: Observation, model, data, objects: dict[str, int], cf
                       eef_site: str = DEFAULT_EEF_SITE, source_name: str | None = None) -> ProposalResult:
     """Propose keypoints in ``obs`` for the task ``objects`` {logical name: body id}.
 
-    With ``encoder`` (and the task ``text``) CLIP relevance chooses the candidates among
-    the task objects' pixels (all non-robot pixels when ``objects`` is empty) and ranks
-    them; without it the instance masks are clustered.
+    The task objects' instance masks give the candidates (several per object, by extent);
+    with ``encoder`` (and the task ``text``) CLIP relevance scores and ranks those same
+    candidates, and only with no task objects does it propose its own from the heatmap
+    (all non-robot pixels).
     """
     workspace = cfg.workspace if cfg.workspace is not None else table_workspace(model, data)
     labels = {b: name for name, b in objects.items()}
@@ -70,11 +72,10 @@ def propose_keypoints(obs: Observation, model, data, objects: dict[str, int], cf
         raise KeypointError("the CLIP source needs the task description text")
     heatmap = relevance_heatmap(encoder, obs.rgb, text)
     if objects:
-        allowed = np.isin(obs.seg, list(objects.values()))
+        cands = score_candidates(mask_candidates(obs, list(objects.values()), cfg), heatmap)
     else:
         allowed = (obs.seg > 0) & ~np.isin(obs.seg, _robot_bodies(model))
-    k = cfg.clip_clusters or cfg.clusters_per_object * max(1, len(objects))
-    cands = heatmap_candidates(obs, heatmap, allowed, k, cfg)
+        cands = heatmap_candidates(obs, heatmap, allowed, cfg.clip_clusters or cfg.clusters_per_object, cfg)
     merged = merge_candidates(cands, cfg, workspace)
     meta["text"] = text
     kps = assemble(obs, merged, model, data, eef, source_name or "clip", "score", labels, cfg.max_keypoints, meta)

@@ -2,12 +2,14 @@
 
 Two sources feed the same back end (paper Sec. 3.4, after ReKep):
 
-* ``clip``: the top-responding pixels of a CLIP relevance heatmap are clustered; in
-  each cluster the highest-response pixel near the centre becomes a candidate, and the
-  relevance ranks the final keypoints.
-* ``mask``: without CLIP weights, the simulator's instance masks of the task objects are
-  clustered (5 clusters per object, as ReKep) and the member nearest each centre is a
-  candidate.
+* ``mask``: the simulator's instance masks of the task objects are back-projected with the
+  depth image and each object's surface points are clustered, with a cluster count that
+  grows with the object's extent (one per ``part_size``, at most ``clusters_per_object``),
+  so an object with parts (a nut's handle and ring, a peg's top and base) gets a keypoint
+  on each; the member nearest each centre is a candidate.
+* ``clip``: with CLIP weights the same mask candidates are scored by the relevance
+  heatmap at their pixels, and the relevance ranks the final keypoints; with no task
+  objects, the top-responding pixels of the heatmap are clustered instead.
 
 Candidates are real pixels, so every keypoint lies on a rendered surface; after Mean
 Shift merging one member candidate represents each mode (never the mode itself, which
@@ -34,11 +36,12 @@ DEFAULT_EEF_SITE = "gripper0_right_grip_site"
 class ProposalConfig:
     """Knobs of the proposal; defaults follow ReKep / the paper."""
 
-    clusters_per_object: int = 5
-    bandwidth: float = 0.06  # Mean Shift merge radius, metres
+    clusters_per_object: int = 5  # most keypoints on one object (ReKep's 5)
+    part_size: float = 0.04  # metres of an object's extent per keypoint: ceil(extent / part_size) clusters
+    bandwidth: float = 0.015  # Mean Shift merge radius, metres: merges duplicates, keeps parts apart
     max_mask_fraction: float = 0.5  # masks larger than this share of the image are background
     top_quantile: float = 0.9  # CLIP: pixels above this response quantile are "high response"
-    clip_clusters: int | None = None  # CLIP: K for K-means; None = clusters_per_object x objects
+    clip_clusters: int | None = None  # CLIP with no task objects: K for K-means on the heatmap; None = clusters_per_object
     near_centre_fraction: float = 0.3  # CLIP: pick the best response among this nearest share
     max_keypoints: int | None = None  # cap on non-end-effector keypoints (best first)
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
@@ -49,6 +52,8 @@ class ProposalConfig:
             raise ConfigError(f"clusters_per_object={self.clusters_per_object}: expected >= 1")
         if self.bandwidth <= 0:
             raise ConfigError(f"bandwidth={self.bandwidth}: expected > 0 metres")
+        if self.part_size <= 0:
+            raise ConfigError(f"part_size={self.part_size}: expected > 0 metres")
         if not 0.0 <= self.top_quantile < 1.0:
             raise ConfigError(f"top_quantile={self.top_quantile}: expected in [0, 1)")
         if not 0.0 < self.near_centre_fraction <= 1.0:
@@ -89,8 +94,24 @@ def _valid_depth(obs: Observation) -> np.ndarray:
     return np.isfinite(d) & (d > 0) & (obs.seg >= 0)
 
 
+def extent(points: np.ndarray) -> float:
+    """Largest spread (m) of a point cloud along its principal axes, 2nd to 98th percentile (robust to strays)."""
+    if len(points) < 2:
+        return 0.0
+    centred = points - points.mean(0)
+    _, _, vt = np.linalg.svd(centred, full_matrices=False)
+    proj = centred @ vt.T
+    lo, hi = np.percentile(proj, [2, 98], axis=0)
+    return float((hi - lo).max())
+
+
+def parts_for(points: np.ndarray, cfg: ProposalConfig) -> int:
+    """Clusters for one object's surface points: one per ``part_size`` of extent, 1..clusters_per_object."""
+    return int(np.clip(np.ceil(extent(points) / cfg.part_size), 1, cfg.clusters_per_object))
+
+
 def mask_candidates(obs: Observation, body_ids: list[int], cfg: ProposalConfig) -> Candidates:
-    """ReKep-style candidates from instance masks: K-means per object, nearest member per centre."""
+    """Candidates from instance masks + depth: K-means per object (K from its extent), nearest member per centre."""
     rows, cols, bodies = [], [], []
     valid = _valid_depth(obs)
     limit = cfg.max_mask_fraction * obs.seg.size
@@ -102,7 +123,7 @@ def mask_candidates(obs: Observation, body_ids: list[int], cfg: ProposalConfig) 
         r, c = np.nonzero(mask)
         pts = backproject_pixels(obs.camera, obs.depth, r, c)
         feats = _normalise(pts)
-        centres, labels = kmeans(feats, cfg.clusters_per_object, seed=cfg.seed + j)
+        centres, labels = kmeans(feats, parts_for(pts, cfg), seed=cfg.seed + j)
         pick = nearest_member(feats, labels, centres)
         rows.append(r[pick]), cols.append(c[pick]), bodies.append(np.full(len(pick), body))
     if not rows:
@@ -135,6 +156,15 @@ def heatmap_candidates(obs: Observation, heatmap: np.ndarray, allowed: np.ndarra
         picks.append(near[np.argmax(heatmap[r[near], c[near]])])
     picks = np.array(picks, dtype=int)
     return _finish(obs, r[picks], c[picks], obs.seg[r[picks], c[picks]], heatmap[r[picks], c[picks]])
+
+
+def score_candidates(cands: Candidates, heatmap: np.ndarray, radius: int = 1) -> Candidates:
+    """The same candidates, each scored by the mean relevance in a (2r+1)^2 window around its pixel."""
+    h, w = heatmap.shape
+    scores = np.empty(len(cands))
+    for i, (r, c) in enumerate(zip(cands.rows, cands.cols)):
+        scores[i] = float(heatmap[max(0, r - radius): min(h, r + radius + 1), max(0, c - radius): min(w, c + radius + 1)].mean())
+    return Candidates(cands.rows, cands.cols, cands.points, cands.bodies, scores)
 
 
 def _finish(obs: Observation, rows, cols, bodies, scores) -> Candidates:
