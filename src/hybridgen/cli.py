@@ -423,7 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--task", required=True)
     k.add_argument("--seed", type=int, default=0)
     k.add_argument("--clip", default=None, help="MODEL[:WEIGHTS] (pretrained tag or local checkpoint)")
-    k.add_argument("--bandwidth", type=float, default=0.06)
+    k.add_argument("--bandwidth", type=float, default=None, help="m: Mean Shift merge radius (default 0.015, as run)")
+    k.add_argument("--part-size", type=float, default=None,
+                   help="m of an object's extent per keypoint (default 0.04: a 12 cm nut gets 3)")
     k.add_argument("--out", default="kp.png")
     k.add_argument("--json", default="kp.json")
     k.set_defaults(fn=_cmd_keypoints)
