@@ -49,3 +49,38 @@ def test_planner_keypoint_i_is_image_keypoint_i_in_a_new_scene(tmp_path):
             assert err < 1e-3, (i, d["object"], err)
     finally:
         env.close()
+
+
+def test_offline_run_resolves_the_bundled_keys_onto_the_extraction(tmp_path):
+    """The offline oracle's program is rewritten to the extracted numbering: the image, keypoints.json,
+    the program and the planner share one list (named keys on an extracted point within 1.5 cm, else appended)."""
+    import json
+
+    from hybridgen.config import RunConfig
+    from hybridgen.generation.pipeline import analyze_run_sources, keypoint_context, keypoint_scene
+    from hybridgen.keypoints.bundled import bundled_keypoints
+    from hybridgen.cli import main
+
+    src = tmp_path / "source.hdf5"
+    assert main(["collect", "--task", "square_d0", "-n", "1", "--seed", "2", "--out", str(src)]) == 0
+    cfg = RunConfig(task="square_d1", out=str(tmp_path / "run"), source=str(src))
+    run = tmp_path / "run"
+    run.mkdir()
+    keypoint_scene(cfg, run, src)
+    rec = json.loads((run / "keypoints.json").read_text())
+    mapping = {int(k): v for k, v in rec["named_mapping"].items()}
+    analyze_run_sources(cfg, src)
+    ctx = keypoint_context(cfg, run, src)
+    assert ctx.keypoints == list(read_proposal(run / "keypoints.json")) and len(ctx.keypoints) == len(rec["keypoints"])
+    named = bundled_keypoints("square")
+    for k in named:
+        j = mapping[k.index]
+        run_kp = ctx.keypoints[j]
+        assert run_kp.body == k.body
+        gap = np.linalg.norm(np.subtract(run_kp.point, k.point))
+        assert gap == 0.0 if j in rec["named_added"] else gap <= 0.015
+    assert set(rec["named_added"]) == set(range(len(ctx.keypoints) - len(rec["named_added"]), len(ctx.keypoints)))
+    assert mapping[0] == 0 and mapping[1] not in rec["named_added"]  # the nut handle is a surface point
+    assert mapping[2] in rec["named_added"]  # the nut's hole centre is not
+    assert [s.grasp_keypoint for s in ctx.program.stages] == [mapping[1], -1, -1]
+    assert ctx.program.origin.endswith("renumbered to the run's keypoints")

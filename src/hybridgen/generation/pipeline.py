@@ -15,10 +15,14 @@ from pathlib import Path
 
 from ..constraints import load_program
 from ..constraints.bundled import available_families, bundled_program_text
+from ..constraints.program import parse_program
+from ..constraints.renumber import renumber_program
 from ..constraints.store import load_stored_program
 from ..dataset.hdf5 import DatasetWriter, load_sources
 from ..errors import ConfigError, GenerationError, HybridGenError, TaskError
 from ..keypoints.command import SceneKeypoints, annotated_scene, source_scene
+from ..keypoints.bundled import bundled_keypoints
+from ..keypoints.named import resolve_named
 from ..keypoints.serialize import read_proposal
 from ..options import option
 from ..planning import PathPlanner, PlannerConfig
@@ -27,6 +31,7 @@ from ..sim import make_env
 from ..sources.collect import collect
 from ..tasks import get_task
 from ..vlm.registry import BACKENDS
+from .backends import ParallelConfig
 from .config import EXECUTION_MODES, ExecutionConfig, GenerationConfig
 from .generate import GenStats, generate
 from .replan import ReplanContext
@@ -66,7 +71,9 @@ class RunConfig:
     seed: int = option(0, "base seed (stage 2 uses seed + 1)")
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
-    workers: int = option(1, "attempt processes per stage")
+    workers: int = option(1, "attempt processes per stage (with --ray: Ray actors; 0: one per cluster CPU)")
+    ray: str | None = option(None, "run each stage's attempts on this existing Ray cluster: ADDRESS or auto "
+                                   "(see `hybridgen generate --ray`)")
     execution: ExecutionConfig = field(default_factory=ExecutionConfig, metadata={
         "help": "execution extras, the same for either method (default: paper, nothing added)", "modes": EXECUTION_MODES})
     planner: PlannerConfig = field(default_factory=PlannerConfig, metadata={"prefix": "planner_"})
@@ -80,8 +87,7 @@ class RunConfig:
             raise ConfigError(f"selection={self.selection!r}: expected one of {tuple(STRATEGIES)}")
         if self.vlm not in BACKENDS:
             raise ConfigError(f"vlm={self.vlm!r}: expected one of {BACKENDS}")
-        if self.workers < 1:
-            raise ConfigError(f"workers={self.workers}: expected >= 1")
+        ParallelConfig(self.workers, self.ray)  # the same check as generate's
 
 
 def _collect_sources(cfg: RunConfig, path: Path) -> None:
@@ -151,6 +157,17 @@ def is_bundled(program, family: str) -> bool:  # noqa: ANN001 - a ConstraintProg
     return program.source_text.strip() == bundled_program_text(family).strip()
 
 
+def oracle_program(cfg: RunConfig, src: Path) -> bool:
+    """Whether the run's program is (or, once analysed offline, will be) the family's bundled one."""
+    family = get_task(cfg.task).family
+    if family not in available_families():
+        return False
+    stored = load_stored_program(src) if src.exists() else None
+    if stored is not None:
+        return is_bundled(stored, family) and cfg.constraints is None
+    return cfg.vlm == "offline" and cfg.constraints is None
+
+
 def keypoint_scene(cfg: RunConfig, run_dir: Path, src: Path) -> SceneKeypoints:
     """The run's one keypoint extraction: source demo 0's first frame, written as DIR/keypoints.{png,json}.
 
@@ -158,10 +175,12 @@ def keypoint_scene(cfg: RunConfig, run_dir: Path, src: Path) -> SceneKeypoints:
     new scene through the keypoints' body frames, so keypoint i is one physical point throughout.
     """
     first = load_sources(src)[0]
+    family = get_task(cfg.task).family
+    named = bundled_keypoints(family) if oracle_program(cfg, src) else None
     env = make_env(cfg.task)
     try:
         scene = {"task": cfg.task, "scene": {"source": str(src), "demo": first.name, "step": 0}}
-        sk = source_scene(first.states[0], first.model_xml, env, scene)
+        sk = source_scene(first.states[0], first.model_xml, env, scene, named)
     finally:
         env.close()
     sk.write(run_dir / "keypoints.png", run_dir / "keypoints.json")
@@ -177,18 +196,33 @@ def keypoint_context(cfg: RunConfig, run_dir: Path, src: Path) -> ReplanContext:
     planner = None
     if not cfg.no_vlm:
         planner = hybrid_planner(cfg.planner)
-    if is_bundled(program, get_task(cfg.task).family):
-        return ReplanContext.from_bundled(get_task(cfg.task).family, program, planner)
     keypoints = list(read_proposal(cfg.keypoints or kp_json))
+    family = get_task(cfg.task).family
+    if is_bundled(program, family):
+        record = json.loads(Path(cfg.keypoints or kp_json).read_text())
+        program, keypoints = _renumbered(program, keypoints, record, family)
     if program is not None:
         program.check_keypoints(len(keypoints))
     return ReplanContext(program, keypoints, planner)
 
 
+def _renumbered(program, keypoints: list, record: dict, family: str):  # noqa: ANN001, ANN202 - ConstraintProgram
+    """The bundled program rewritten to the run's numbering: its named keypoints resolved onto the
+    extraction (the mapping keypoints.json stored, else resolved now and the unmatched appended)."""
+    stored = record.get("named_mapping")
+    if stored is not None:
+        mapping = {int(k): int(v) for k, v in stored.items()}
+    else:
+        keypoints, mapping, _ = resolve_named(keypoints, bundled_keypoints(family))
+    text = renumber_program(program.source_text, mapping)
+    return parse_program(text, f"{program.origin}; renumbered to the run's keypoints"), keypoints
+
+
 def _stage(cfg: RunConfig, sources, gen: GenerationConfig, out: Path, ctx=None) -> GenStats:
     env = make_env(cfg.task)
     try:
-        return generate(env, sources, gen, out, resume=True, progress=cfg.progress, ctx=ctx, workers=cfg.workers)
+        return generate(env, sources, gen, out, resume=True, progress=cfg.progress, ctx=ctx, workers=cfg.workers,
+                        ray=cfg.ray)
     finally:
         env.close()
 
@@ -241,7 +275,7 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
         image = keypoint_scene(cfg, run_dir, src).image  # one extraction: the model's image, the planner's list
     analyze_run_sources(cfg, src, image)
     ctx = keypoint_context(cfg, run_dir, src)
-    summary["analysis"] = analysis_origins(cfg, ctx)
+    summary["analysis"] = analysis_origins(cfg, ctx, oracle_program(cfg, src))
     hyb = hybrid_generation(base, cfg.selection, cfg.execution)
     s1 = replace(hyb, num=cfg.stage1, replan="linear" if cfg.no_vlm else "planner", max_attempts=_cap(cfg, cfg.stage1))
     st1 = _stage(cfg, load_sources(src), s1, run_dir / "stage1.hdf5", ctx)
@@ -255,15 +289,15 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
     summary["stage2"] = {"file": str(run_dir / "stage2.hdf5"), **st2.as_dict()}
 
 
-def analysis_origins(cfg: RunConfig, ctx: ReplanContext) -> dict:
+def analysis_origins(cfg: RunConfig, ctx: ReplanContext, oracle: bool) -> dict:
     """Where labels, program and keypoints came from: the offline path is an oracle, and says so."""
     origin = ctx.program.origin if ctx.program is not None else None
-    oracle = is_bundled(ctx.program, get_task(cfg.task).family)
     labels = (f"file {cfg.labels}" if cfg.labels else "physics oracle (simulator state, no model)" if cfg.vlm == "offline"
               else f"vlm {cfg.vlm}")
-    return {"labels": labels, "program": f"{origin} (hand-written, bundled)" if oracle else origin,
-            "keypoints": "bundled (hand-placed)" if oracle else (cfg.keypoints or "extracted in the source scene "
-                                                                               "(keypoints.json)")}
+    kps = cfg.keypoints or "extracted in the source scene (keypoints.json)"
+    if oracle:
+        kps += "; the bundled program's hand-placed keypoints resolved onto them (unmatched ones appended: named_added)"
+    return {"labels": labels, "program": f"{origin} (hand-written, bundled)" if oracle else origin, "keypoints": kps}
 
 
 def _why(st: GenStats) -> str:

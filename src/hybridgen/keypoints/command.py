@@ -6,7 +6,7 @@ serves the command line, the pipeline and the tests.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,10 @@ from ..sim import SimState, make_env
 from .annotate import annotate, heatmap_image, save_png
 from .bundled import bundled_keypoints
 from .extract import extract_from_env
+from .binding import Detection
+from .camera import project
 from .keypoint import Keypoint, env_poses
+from .named import resolve_named
 from .proposal import ProposalConfig
 from .relevance import OpenClipDense, parse_clip_spec
 from .serialize import placed_to_dict, write_record
@@ -104,15 +107,34 @@ class SceneKeypoints:
         write_record(out_json, self.record)
 
 
-def source_scene(first_state, model_xml: str, env, scene: dict | None = None) -> SceneKeypoints:  # noqa: ANN001
-    """Keypoints of a source demo's first frame (``scene`` describes it in the record)."""
+def source_scene(first_state, model_xml: str, env, scene: dict | None = None,  # noqa: ANN001
+                 named: tuple[Keypoint, ...] | None = None) -> SceneKeypoints:
+    """Keypoints of a source demo's first frame (``scene`` describes it in the record).
+
+    With ``named`` (the offline program's hand-placed keypoints) each is resolved onto the
+    extraction (:func:`resolve_named`): the record gets ``named_mapping`` {named index: run
+    index} and ``named_added`` (the ones no extracted keypoint matched, appended and drawn).
+    """
     env.set_state(SimState(flat=first_state, model_xml=model_xml))
     result, obs = extract_from_env(env)
-    record = {**(scene or {}), **result.keypoints.to_dict(), "candidates": result.candidates}
-    named = bundled_named_keypoints(env)
+    kset, extra = result.keypoints, {}
     if named:
-        record["bundled"] = named
-    return SceneKeypoints(result.keypoints.keypoints, annotate(obs.rgb, result.keypoints), record)
+        run_list, mapping, added = resolve_named(kset.keypoints, named)
+        kset = replace(kset, detections=kset.detections + tuple(_detect(env, obs, run_list[i]) for i in added))
+        extra = {"named_mapping": {str(k): v for k, v in mapping.items()}, "named_added": added}
+    record = {**(scene or {}), **kset.to_dict(), "candidates": result.candidates, **extra}
+    placed = bundled_named_keypoints(env)
+    if placed:
+        record["bundled"] = placed
+    return SceneKeypoints(kset.keypoints, annotate(obs.rgb, kset), record)
+
+
+def _detect(env, obs, k: Keypoint) -> Detection:  # noqa: ANN001 - a SimEnv and its Observation
+    """A keypoint placed in the env's scene as a detection (world point, pixel, body) for drawing and the record."""
+    world = k.world(env_poses(env, [k.body]))
+    uv, _ = project(obs.camera, world[None])
+    body = env.task.objects[k.body]
+    return Detection(k, world, (int(round(uv[0, 0])), int(round(uv[0, 1]))), body, env.body_id(body), 1.0)
 
 
 def annotated_scene(first_state, model_xml: str, env) -> np.ndarray:  # noqa: ANN001 - a hybridgen.sim SimEnv
