@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from . import options
-from .config import GenerationConfig, RunConfig
+from .config import GenerationConfig, ParallelConfig, RunConfig
 from .errors import HybridGenError
 from .sources.collect import CollectConfig
 
@@ -158,12 +158,13 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from .sim import make_env
 
     cfg = options.build(GenerationConfig, args)
+    par = options.build(ParallelConfig, args)
     cameras = _cameras(args.camera_obs)
     check_input(args.source, "generate", cfg.task)
     sources = load_sources(args.source)
     env = make_env(cfg.task)
-    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=args.workers,
-                     cameras=cameras)
+    stats = generate(env, sources, cfg, args.out, resume=args.resume, progress=not args.quiet, workers=par.workers,
+                     ray=par.ray, cameras=cameras)
     d = stats.as_dict()
     print(
         f"{cfg.task}: {d['successes']} successes in {d['attempts']} attempts "
@@ -412,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--source", required=True)
     g.add_argument("--out", required=True)
     options.add_options(g, GenerationConfig)
-    g.add_argument("--workers", type=int, default=1, help="attempt processes (attempts are independent)")
+    options.add_options(g, ParallelConfig)
     g.add_argument("--camera-obs", type=int, default=0, metavar="SIZE",
                    help="also record obs/agentview_image and obs/robot0_eye_in_hand_image at SIZE px (0: none)")
     g.add_argument("--resume", action="store_true")

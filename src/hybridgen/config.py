@@ -6,6 +6,7 @@ Each stage owns its config (``generation/config.py``, ``planning/config.py``, th
 
 from __future__ import annotations
 
+from .generation.backends import ParallelConfig
 from .generation.config import EXECUTION_MODES, REPLAN_MODES, TRANSFORMS, ExecutionConfig, GenerationConfig
 from .generation.pipeline import RunConfig
 from .generation.selection import STRATEGIES
@@ -14,4 +15,4 @@ from .planning.config import PlannerConfig
 SELECTION_STRATEGIES = tuple(STRATEGIES)
 
 __all__ = ["EXECUTION_MODES", "REPLAN_MODES", "SELECTION_STRATEGIES", "TRANSFORMS", "ExecutionConfig",
-           "GenerationConfig", "PlannerConfig", "RunConfig"]
+           "GenerationConfig", "ParallelConfig", "PlannerConfig", "RunConfig"]

@@ -3,12 +3,8 @@
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import os
 import time
-from collections import deque
-from concurrent.futures import ProcessPoolExecutor
-from typing import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -17,6 +13,7 @@ from ..dataset.hdf5 import DatasetWriter, SourceDemo, demo_names, open_dataset, 
 from ..errors import GenerationError, SimError
 from ..sim import Simulator, make_env
 from .attempt import AttemptResult, attempt_seed, run_attempt
+from .backends import open_backend
 
 
 @dataclass
@@ -190,38 +187,24 @@ def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras
     return _Outcome(index, result, errors, time.perf_counter() - t0, planner, {k: n for k, n in reasons.items() if n})
 
 
-_WORKER: dict = {}
+class _Runner:
+    """Attempt index -> :class:`_Outcome`: what every backend's workers run (see :mod:`.backends`).
 
+    Pickled once per worker without its simulator; a worker builds its own on the first attempt
+    and keeps it, since building a robosuite env costs about as much as a short attempt.
+    """
 
-def _worker_init(task: str, sources, cfg: GenerationConfig, cameras, ctx) -> None:
-    _WORKER.update(env=make_env(task), sources=sources, cfg=cfg, cameras=cameras, ctx=ctx)
+    def __init__(self, task: str, sources, cfg: GenerationConfig, cameras, ctx, sim: Simulator | None = None):
+        self.task, self.sources, self.cfg, self.cameras, self.ctx = task, sources, cfg, cameras, ctx
+        self._sim = sim
 
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_sim": None}
 
-def _worker_run(index: int) -> _Outcome:
-    w = _WORKER
-    return _attempt(w["env"], w["sources"], w["cfg"], index, w["cameras"], w["ctx"])
-
-
-def _outcomes(env, sources, cfg, start: int, cameras, ctx, workers: int) -> Iterator[_Outcome]:
-    """Outcomes in attempt order from ``start`` on; ``workers`` > 1 runs them in processes."""
-    if workers <= 1:
-        i = start
-        while True:
-            yield _attempt(env, sources, cfg, i, cameras, ctx)
-            i += 1
-    pool = ProcessPoolExecutor(workers, mp.get_context("spawn"), _worker_init, (env.task.name, sources, cfg, cameras, ctx))
-    pending: deque = deque()
-    nxt = start
-    try:
-        while True:
-            while len(pending) < 2 * workers:
-                pending.append(pool.submit(_worker_run, nxt))
-                nxt += 1
-            yield pending.popleft().result()
-    finally:
-        for f in pending:
-            f.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
+    def __call__(self, index: int) -> _Outcome:
+        if self._sim is None:
+            self._sim = make_env(self.task)
+        return _attempt(self._sim, self.sources, self.cfg, index, self.cameras, self.ctx)
 
 
 def generate(
@@ -234,6 +217,7 @@ def generate(
     progress: bool = True,
     ctx=None,
     workers: int = 1,
+    ray: str | None = None,
 ) -> GenStats:
     """Run attempts until ``cfg.num`` successes or ``cfg.max_attempts`` attempts.
 
@@ -241,14 +225,17 @@ def generate(
     its attempt index, and then every attempt gets a line in ``<out>.attempts.jsonl``; a killed
     run resumes from those two, exactly once (the stats JSON is a report, never read back): the
     attempt index, not the RNG state, is what is persisted. Attempts are pure
-    functions of (config, index), so ``workers`` processes give the same demos as one.
+    functions of (config, index), so ``workers`` processes, or Ray actors on the cluster at ``ray``
+    (an address or ``auto``; :mod:`.backends`), give the same demos as one.
     """
     if not sources:
         raise GenerationError("no source demos given")
     out = Path(out)
+    # a missing Ray or an address where nothing answers fails here, before a file is written
+    backend = open_backend(_Runner(env.task.name, sources, cfg, cameras, ctx, sim=env), workers, ray)
     stats, writer, log = _load_progress(out, resume, cfg, env.env_args())
     bar = _progress_bar(progress, cfg.num, stats.successes)
-    stream = _outcomes(env, sources, cfg, stats.next_attempt, cameras, ctx, workers)
+    stream = backend.outcomes(stats.next_attempt)
     t_wall = time.perf_counter() - stats.seconds
     try:
         while stats.successes < cfg.num and (cfg.max_attempts is None or stats.attempts < cfg.max_attempts):
