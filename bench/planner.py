@@ -63,6 +63,18 @@ def _compare(ours, base, times) -> None:
           f"baseline_median_s={sb[3]:.3f} speedup={speedup:.1f}")
 
 
+def _per_stage(segs, results) -> None:
+    """Per program stage: calls, how many carried path constraints, and how often the optimiser moved the path
+    off the straight line (constraints shape a path only when that happens)."""
+    print(f"\n{'stage':<6} {'calls':>5} {'with path constraints':>22} {'success':>8} {'optimised (not straight)':>25}")
+    for stage in sorted({s.stage for s in segs}):
+        idx = [i for i, s in enumerate(segs) if s.stage == stage]
+        cons = sum(bool(segs[i].path_constraints) for i in idx)
+        ok = sum(results[i].success for i in idx)
+        bent = sum(not results[i].straight_line for i in idx)
+        print(f"{stage:<6} {len(idx):>5} {cons:>22} {ok:>8} {bent:>25}")
+
+
 def ensure_sources(path: str, n: int) -> None:
     """Collect and analyse ``n`` square_d0 source demos unless ``path`` exists."""
     if os.path.exists(path):
@@ -96,6 +108,7 @@ def source_main(args) -> None:
     print(f"planner: success {n_ok}/{len(plannable)}, solve median {np.median(times):.4f} s, p90 "
           f"{np.percentile(times, 90):.4f} s, max {max(times):.4f} s; whole call (scene read incl.) median "
           f"{np.median(walls):.4f} s")
+    _per_stage(segs, ours)
     k = min(args.baseline_segments, len(plannable))
     pick = [plannable[int(i)] for i in np.linspace(0, len(plannable) - 1, k).round()] if k else []
     base = RekepStyleSolver(cfg, maxfun=args.maxfun)
