@@ -18,7 +18,7 @@ $(VENV)/.core: pyproject.toml | $(BIN)/python
 
 # test install: every extra, so all stages are tested (torch pinned to the local CPU-capable pair)
 $(VENV)/.all: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[test,vlm,clip,planning,train,lerobot,ray]'
+	$(BIN)/pip install -q -e '.[test,vlm,clip,planning,train,lerobot,ray,view]'
 	touch $(VENV)/.core $@
 
 install: $(VENV)/.core

@@ -327,6 +327,14 @@ def _cmd_export_lerobot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .report.rerun_view import export_rerun
+
+    print(export_rerun(args.file, args.demo, args.out, keypoints=args.keypoints, render=args.render,
+                       task=args.task).text())
+    return 0
+
+
 def _add_training_commands(sub) -> None:  # noqa: ANN001 - argparse's private subparsers type
     from .training import ALGOS, OBS_KINDS, PRESET_NAMES
 
@@ -485,6 +493,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="encode obs/agentview_image and obs/robot0_eye_in_hand_image as h264 mp4 (observation.images.*)")
     lr.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     lr.set_defaults(fn=_cmd_export_lerobot)
+
+    vw = sub.add_parser("view", help="log one demo to a rerun recording (.rrd): camera frames, eef path, object "
+                                     "poses, keypoints, D/R labels, signals")
+    vw.add_argument("file")
+    vw.add_argument("--demo", type=int, required=True, help="demo index N (data/demo_N)")
+    vw.add_argument("--out", required=True, help="the .rrd file to write (open it with `rerun OUT`)")
+    vw.add_argument("--keypoints", default=None, help="a run's keypoints.json, placed per step on their bodies")
+    vw.add_argument("--render", type=int, default=None, metavar="SIZE",
+                    help="render both cameras at SIZE px from the stored states (default: the stored image obs, "
+                         "else renders at 128)")
+    vw.add_argument("--task", default=None, help="task variant to render with (default: from the file's env_args)")
+    vw.set_defaults(fn=_cmd_view)
     _add_training_commands(sub)
     return p
 
