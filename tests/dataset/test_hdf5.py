@@ -69,6 +69,14 @@ def test_writer_commits_each_demo_and_reopens(tmp_path):
     assert s.lengths == [5, 5, 5, 5, 5, 6] and s.masks == {"train": 5, "valid": 1}
 
 
+def test_writer_makes_missing_parent_folders(tmp_path):
+    path = tmp_path / "new" / "deeper" / "g.hdf5"
+    w = DatasetWriter(path, ENV_ARGS)
+    w.add(make_episode(4, 0))
+    w.close()
+    assert validate(path).lengths == [4]
+
+
 def test_old_journal_is_folded_in(tmp_path):
     path = tmp_path / "g.hdf5"
     DatasetWriter(path, ENV_ARGS).add(make_episode(5))

@@ -257,6 +257,7 @@ class DatasetWriter:
         return self._next
 
     def _create(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # `collect --out new/dir/src.hdf5` just works
         tmp = self.path.with_name(self.path.name + ".tmp")
         with h5py.File(tmp, "w") as f:
             data = f.create_group("data")
