@@ -71,7 +71,8 @@ class RunConfig:
     seed: int = option(0, "base seed (stage 2 uses seed + 1)")
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
-    workers: int = option(1, "attempt processes per stage (with --ray: Ray actors; 0: one per cluster CPU)")
+    workers: int = option(1, "attempt processes per stage and for collecting sources "
+                             "(with --ray: Ray actors; 0: one per cluster CPU)")
     ray: str | None = option(None, "run each stage's attempts on this existing Ray cluster: ADDRESS or auto "
                                    "(see `hybridgen generate --ray`)")
     execution: ExecutionConfig = field(default_factory=ExecutionConfig, metadata={
@@ -95,7 +96,7 @@ def _collect_sources(cfg: RunConfig, path: Path) -> None:
     src_task = cfg.source_task or (f"{task.family}_d0" if _known(f"{task.family}_d0") else task.name)
     env = make_env(src_task)
     writer = DatasetWriter(path, env.env_args())
-    collect(env, cfg.sources, seed=cfg.seed, on_demo=writer.add)
+    collect(env, cfg.sources, seed=cfg.seed, on_demo=writer.add, workers=max(1, cfg.workers) if not cfg.ray else 1)
     writer.close()
     env.close()
 
