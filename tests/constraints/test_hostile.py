@@ -301,10 +301,11 @@ def test_each_call_error_is_typed_with_function_and_line() -> None:
 
 
 def test_a_program_slow_only_at_run_time_is_quarantined() -> None:
-    """Within its time limit, but 50 ms+ of CPU a call outside the sample box: refused after MAX_SLOW_CALLS."""
+    """Within its time limit, but ~100 ms of CPU a call (twice SLOW_CALL_CPU; 10 medians were 31-42 ms here,
+    under the threshold on a fast core) outside the sample box: refused after MAX_SLOW_CALLS."""
     from hybridgen.constraints.isolation import MAX_SLOW_CALLS
 
-    slow = "x = 0.0\nif keypoints[0][0] > 0.4:\n    for i in range(10):\n        x = x + np.median(np.ones(10**6))\n" \
+    slow = "x = 0.0\nif keypoints[0][0] > 0.4:\n    for i in range(30):\n        x = x + np.median(np.ones(10**6))\n" \
            "return x * 0.0"
     prog = parse_program(program(slow))
     c = prog.constraints[0]
