@@ -26,11 +26,18 @@ def test_the_checker_accepts_the_hidden_nan():
 
 
 def test_a_run_with_a_program_that_fails_in_planning_completes_and_counts_it(tmp_path):
+    from hybridgen.keypoints.keypoint import END_EFFECTOR, Keypoint
+    from hybridgen.keypoints.serialize import write_keypoints
+
     src = tmp_path / "src.hdf5"
     assert main(["collect", "--task", "square_d0", "-n", "2", "--out", str(src), "--seed", "2"]) == 0
+    # the program's numbering (0 hand, 1 the nut's centre, 2 the peg top), given as the run's keypoints:
+    # an extraction numbers parts by image position, so which index is the nut varies by scene
+    kp = write_keypoints(tmp_path / "kp.json", [Keypoint(0, END_EFFECTOR, (0, 0, 0)), Keypoint(1, "square_nut", (0, 0, 0)),
+                                               Keypoint(2, "square_peg", (0, 0, 0.1))])
     out = tmp_path / "run"
     args = ["run", "--task", "square_d0", "--out", str(out), "--source", str(src), "--stage1", "2", "--num", "1",
-            "--constraints", str(PROGRAM), "--max-attempts-factor", "4"]
+            "--constraints", str(PROGRAM), "--keypoints", str(kp), "--max-attempts-factor", "4"]
     assert main(args) == 0
     stage1 = json.loads((out / "run.json").read_text())["stage1"]
     reasons = stage1["planner_failure_reasons"]
