@@ -224,7 +224,8 @@ def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) 
 def margin_line(a: str, b: str, ra: dict, rb: dict) -> str:
     d = ra["rate"] - rb["rate"]
     se = np.hypot(rate_se(ra["rate"], ra["attempts"]), rate_se(rb["rate"], rb["attempts"]))
-    verdict = "tie (< 2 se)" if abs(d) < 2 * se else ("HybridGen ahead" if d > 0 else "MimicGen ahead")
+    # equal rates are a tie even when both are 0 or 100 % (se 0)
+    verdict = "tie (< 2 se)" if d == 0 or abs(d) < 2 * se else ("HybridGen ahead" if d > 0 else "MimicGen ahead")
     return f"{a} - {b}: {100 * d:+.1f} points (se {100 * se:.1f}): {verdict}"
 
 
