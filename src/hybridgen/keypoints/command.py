@@ -133,7 +133,7 @@ def _detect(env, obs, k: Keypoint) -> Detection:  # noqa: ANN001 - a SimEnv and 
     """A keypoint placed in the env's scene as a detection (world point, pixel, body) for drawing and the record."""
     world = k.world(env_poses(env, [k.body]))
     uv, _ = project(obs.camera, world[None])
-    body = env.task.objects[k.body]
+    body = env.task.objects.get(k.body, k.body)  # a task object's MuJoCo body, else the name itself
     return Detection(k, world, (int(round(uv[0, 0])), int(round(uv[0, 1]))), body, env.body_id(body), 1.0)
 
 
