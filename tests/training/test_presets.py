@@ -95,7 +95,7 @@ def test_image_observations_two_cameras_84px_shift_10_percent(algo):
 
 def test_cpu_preset_is_a_smaller_bc_rnn():
     cpu, paper = get_preset("cpu", "bc_rnn"), get_preset("paper", "bc_rnn")
-    assert cpu.rnn_hidden == 400 and cpu.batch_size == 100 and cpu.epochs == 150 < paper.epochs
+    assert cpu.rnn_hidden == 400 and cpu.batch_size == 100 and cpu.epochs == 300 < paper.epochs
     assert (cpu.gmm, cpu.horizon, cpu.optim, cpu.rnn_layers) == (paper.gmm, paper.horizon, paper.optim, paper.rnn_layers)
 
 

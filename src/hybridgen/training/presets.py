@@ -11,9 +11,10 @@ is ``False`` in MimicGen's configs, and so it is here.
 
 ``cpu`` presets are budgets for a 2-core machine, not the paper's numbers. The BC-RNN one is the
 robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5 modes, horizon 10, Adam 1e-4) cut
-from 2000 to 150 epochs of 100 steps (15k gradient steps). Its speed depends on what else runs:
-~10 steps/s on an idle 2-core machine (robomimic's notes for this network), 2.5-4 steps/s measured
-here beside other jobs (one torch thread), i.e. 25 minutes to an hour. The paper's batch of 16 was
+from 2000 to 300 epochs of 100 steps (30k gradient steps): on 200 generated square_d0 demos 150 epochs
+scored 0/50 and 300 epochs 5-8/50 (README, "Training"). Its speed depends on what else runs: 7-7.6
+steps/s measured here with two trainings on the two cores, 4-4.5 beside more jobs (one torch thread),
+i.e. about 70 minutes to two hours; it is a smaller budget that learns the task a little, not 30 minutes. The paper's batch of 16 was
 tried first: 150 epochs of it (24k samples/epoch less) left a policy on 110 scripted square_d0
 demos at 0/10 successes.
 """
@@ -262,8 +263,8 @@ _PRESETS: dict[tuple[str, str], Preset] = {
     ("paper", "bc_transformer"): BCTransformerPreset("paper"),
     ("paper", "diffusion_policy"): DiffusionPolicyPreset("paper"),
     # CPU budgets: same algorithms and heads, smaller networks and fewer epochs
-    # robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5) with 150 epochs instead of 2000
-    ("cpu", "bc_rnn"): BCRNNPreset("cpu", rnn_hidden=400, batch_size=100, epochs=150),
+    # robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5) with 300 epochs instead of 2000
+    ("cpu", "bc_rnn"): BCRNNPreset("cpu", rnn_hidden=400, batch_size=100, epochs=300),
     ("cpu", "bc_transformer"): BCTransformerPreset("cpu", layers=4, embed_dim=256, heads=4, batch_size=64, epochs=200),
     ("cpu", "diffusion_policy"): DiffusionPolicyPreset(
         "cpu", step_embed_dim=128, down_dims=(64, 128, 256), batch_size=64, epochs=200, scheduler="ddim",
