@@ -7,6 +7,7 @@ import threading
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+import numpy as np
 import pytest
 
 
@@ -107,3 +108,18 @@ def _expose_segmentation_synth() -> None:
 
 
 _expose_segmentation_synth()
+
+
+@dataclass
+class Frame:
+    rgb: np.ndarray
+
+
+class GreyEnv:
+    """A stand-in simulator: each stored state (its step index) renders as a grey level."""
+
+    def set_state(self, state) -> None:  # noqa: ANN001
+        self.level = int(state.flat[0]) % 256
+
+    def render(self, camera: str = "agentview", height: int = 84, width: int = 84, **_) -> Frame:
+        return Frame(np.full((height, width, 3), self.level, np.uint8))

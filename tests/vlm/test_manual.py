@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import json
-from dataclasses import dataclass
 
 import h5py
 import numpy as np
@@ -18,7 +17,7 @@ from hybridgen.keypoints.serialize import read_proposal
 from hybridgen.segmentation import read_pose_labels
 from hybridgen.segmentation.analyze import analyze_sources, write_prompts
 
-from .conftest import Reply
+from .conftest import GreyEnv, Reply
 
 pytest.importorskip("openai")
 
@@ -28,19 +27,6 @@ PROGRAM_ANSWER = ("Here is my decomposition of the task into three stages.\n\n``
 LABELS_ANSWER = 'The precise parts are:\n```json\n[{"start": 14, "end": 22}, {"start": 63, "end": 89}]\n```\n'
 
 
-@dataclass
-class _Frame:
-    rgb: np.ndarray
-
-
-class _Env:
-    """Each stored state (its step index) renders as a grey level."""
-
-    def set_state(self, state) -> None:  # noqa: ANN001
-        self.level = int(state.flat[0]) % 256
-
-    def render(self, camera: str = "agentview", height: int = 84, width: int = 84, **_) -> _Frame:
-        return _Frame(np.full((height, width, 3), self.level, np.uint8))
 
 
 def _reply(text: str) -> Reply:
@@ -62,12 +48,12 @@ IMAGE = np.arange(8 * 8 * 3, dtype=np.uint8).reshape(8, 8, 3)
 
 def test_printed_prompts_are_what_the_live_path_sends(server, no_keys, source, tmp_path):
     out = tmp_path / "prompts"
-    written, index = write_prompts(source, "square_d0", out, keypoint_image=IMAGE, env_factory=lambda _: _Env(),
+    written, index = write_prompts(source, "square_d0", out, keypoint_image=IMAGE, env_factory=lambda _: GreyEnv(),
                                    height=SIZE[0], width=SIZE[1])
     assert [w.name for w in written] == ["video_analysis_demo_0", "constraints"]
     server.queue(_reply(LABELS_ANSWER), _reply(PROGRAM_ANSWER))
     res = analyze_sources(source, "square_d0", vlm="openai", model="m", base_url=server.url + "/v1",
-                          cache_dir=tmp_path / "cache", keypoint_image=IMAGE, env_factory=lambda _: _Env(),
+                          cache_dir=tmp_path / "cache", keypoint_image=IMAGE, env_factory=lambda _: GreyEnv(),
                           video_size=SIZE)
     asked = [s.json()["messages"][0]["content"] for s in server.seen]
     assert asked[0][0]["text"] == (out / "video_analysis_demo_0.prompt.txt").read_text()
@@ -106,7 +92,7 @@ def test_print_prompt_saves_the_numbered_keypoints_the_image_shows(source, tmp_p
     record = {"keypoints": [{"index": 0, "object": "end_effector", "body_frame": [0, 0, 0]},
                             {"index": 1, "object": "square_nut", "body_frame": [0.01, 0, 0]}]}
     out = tmp_path / "prompts"
-    _, index = write_prompts(source, "square_d0", out, env_factory=lambda _: _Env(), height=SIZE[0], width=SIZE[1],
+    _, index = write_prompts(source, "square_d0", out, env_factory=lambda _: GreyEnv(), height=SIZE[0], width=SIZE[1],
                              scene=lambda env: SceneKeypoints((), IMAGE, record))
     assert json.loads(open(index).read())["keypoints"] == "keypoints.json"
     assert [k.body for k in read_proposal(out / "keypoints.json")] == ["end_effector", "square_nut"]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import json
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -21,7 +20,7 @@ from hybridgen.tasks import get_task
 from hybridgen.vlm import Video, VideoClip, VideoSegment
 from hybridgen.vlm.tasks import constraint_request
 
-from .conftest import Reply
+from .conftest import GreyEnv, Reply
 
 SIZE = (16, 16)
 FPS = 20.0
@@ -33,19 +32,6 @@ PROGRAM_ANSWER = "```python\n" + bundled_program_text("square") + "```"
 LABELS_ANSWER = '```json\n[{"start": 14, "end": 22}, {"start": 63, "end": 89}]\n```'
 
 
-@dataclass
-class _Frame:
-    rgb: np.ndarray
-
-
-class _Env:
-    """Each stored state (its step index) renders as a grey level."""
-
-    def set_state(self, state) -> None:  # noqa: ANN001
-        self.level = int(state.flat[0]) % 256
-
-    def render(self, camera: str = "agentview", height: int = 84, width: int = 84, **_) -> _Frame:
-        return _Frame(np.full((height, width, 3), self.level, np.uint8))
 
 
 @pytest.fixture
@@ -92,7 +78,7 @@ def test_request_states_the_segments_and_sends_one_clip_each(source) -> None:
 
 def test_printed_constraint_prompt_lists_the_first_demos_segments(source, tmp_path) -> None:
     out = tmp_path / "prompts"
-    write_prompts(source, "square_d0", out, env_factory=lambda _: _Env(), height=SIZE[0], width=SIZE[1])
+    write_prompts(source, "square_d0", out, env_factory=lambda _: GreyEnv(), height=SIZE[0], width=SIZE[1])
     prompt = (out / "constraints.prompt.txt").read_text()
     assert all(line in prompt.splitlines() for line in LINES)
     (req,) = [r for r in json.loads((out / "requests.json").read_text())["requests"] if r["name"] == "constraints"]
@@ -115,7 +101,7 @@ def test_gemini_request_body_carries_segment_times_and_clips(server, no_keys, so
     pytest.importorskip("google.genai")
     monkeypatch.setenv("GEMINI_API_KEY", "k")
     server.queue(_gemini(LABELS_ANSWER), _gemini(LABELS_ANSWER), _gemini(PROGRAM_ANSWER))
-    analyze_sources(source, "square_d0", vlm="gemini", model="g", base_url=server.url, env_factory=lambda _: _Env(),
+    analyze_sources(source, "square_d0", vlm="gemini", model="g", base_url=server.url, env_factory=lambda _: GreyEnv(),
                     keypoint_image=np.zeros((8, 8, 3), np.uint8), video_size=SIZE)
     parts = server.seen[-1].json()["contents"][0]["parts"]
     assert parts[0]["text"].startswith("Constraint Extraction:") and parts[0]["text"].endswith("\n".join(LINES) + "\n")
@@ -131,7 +117,7 @@ def test_openai_request_body_carries_segment_times(server, no_keys, source) -> N
     pytest.importorskip("openai")
     server.queue(_openai(LABELS_ANSWER), _openai(LABELS_ANSWER), _openai(PROGRAM_ANSWER))
     analyze_sources(source, "square_d0", vlm="openai", model="m", base_url=server.url + "/v1",
-                    env_factory=lambda _: _Env(), video_size=SIZE)
+                    env_factory=lambda _: GreyEnv(), video_size=SIZE)
     content = server.seen[-1].json()["messages"][0]["content"]
     assert all(line in content[0]["text"].splitlines() for line in LINES)
     notes = [c["text"] for c in content if c["type"] == "text" and c["text"].startswith("Clip of subtask")]
