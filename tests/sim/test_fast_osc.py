@@ -116,16 +116,21 @@ def test_restored_mid_episode_state_continues_bit_for_bit(pair):
         _assert_same(ref, fast, f"step {30 + k} after restore")
 
 
+def _lockstep(ref, fast, scene: int, n: int, seed: int) -> None:  # noqa: ANN001 - two SimEnvs
+    """Reset both to ``scene`` and step the same ``n`` actions, asserting equality after each."""
+    ref.reset(scene)
+    fast.reset(scene)
+    for k, a in enumerate(_actions(n, seed=seed)):
+        ref.step(a)
+        fast.step(a)
+        _assert_same(ref, fast, f"step {k}")
+
+
 def test_table_task_bit_for_bit():
     """A HybridTable scene (procedural objects, other observables) takes the fast path too."""
     ref, fast = make_env("threading_d0", fast_osc=False), make_env("threading_d0")
     assert unsupported(fast.env) is None and fast._fast is not None
-    ref.reset(3)
-    fast.reset(3)
-    for k, a in enumerate(_actions(40, seed=6)):
-        ref.step(a)
-        fast.step(a)
-        _assert_same(ref, fast, f"step {k}")
+    _lockstep(ref, fast, scene=3, n=40, seed=6)
     ref.close()
     fast.close()
 
@@ -152,12 +157,7 @@ def test_observables_off_the_shared_clock_update_every_substep(pair):
     for env in (ref, fast):
         env.env.modify_observable("robot0_eef_pos", "sampling_rate", 10)
     try:
-        ref.reset(2)
-        fast.reset(2)
-        for k, a in enumerate(_actions(30, seed=8)):
-            ref.step(a)
-            fast.step(a)
-            _assert_same(ref, fast, f"step {k}")
+        _lockstep(ref, fast, scene=2, n=30, seed=8)
         assert fast._fast._clock._shared is None
     finally:
         for env in (ref, fast):
