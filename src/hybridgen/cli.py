@@ -227,8 +227,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if stage in summary:
             s = summary[stage]
             print(f"{stage}: {s['successes']} successes in {s['attempts']} attempts ({100 * s['success_rate']:.1f}%) -> {s['file']}")
+            if s.get("planner_calls"):
+                print(f"  {_planner_line(s)}")
     print(f"run summary: {Path(cfg.out) / 'run.json'}\nreport: {report}")
     return 0
+
+
+def _planner_line(s: dict) -> str:
+    """Planner calls, fallbacks and the sub-goal outcomes at runs that end at a grasp or release."""
+    out = f"planner: {s['planner_calls']} calls, {s['planner_failures']} fell back to the source path"
+    ends = s.get("subgoal_ends") or {}
+    if ends:
+        out += "; sub-goals at grasp/release ends: " + ", ".join(f"{k} {v}" for k, v in sorted(ends.items()))
+    return out
 
 
 def _cmd_constraints(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ from ..dataset.hdf5 import SourceDemo
 from ..dataset.record import Episode, Recorder
 from ..segmentation.boundaries import subtask_segments
 from ..sim import Simulator
-from .replan import ReplanContext, RRun, plan_run
+from .replan import ReplanContext, RRun, plan_run, settle_goal
 from .config import ExecutionConfig, GenerationConfig
 from .selection import Poses, make_strategy, select
 from .transforms import grasp_drift, grasp_relative, object_centric
@@ -250,15 +250,29 @@ class _Executor:
         grasping a skill), so at each gripper event the plan ends at the source's pose there, the
         hand holds while the fingers move, and the rest is planned with the new grip and load."""
         ctx = self.ctx if self.cfg.replan == "planner" else ReplanContext(None, [], None)
-        cuts, held = [a, *gripper_events(seg.gripper, a, b), b], seg.held
+        cuts, held, end = [a, *gripper_events(seg.gripper, a, b), b], seg.held, None
         for i, (s, e) in enumerate(zip(cuts[:-1], cuts[1:])):
-            if i > 0:
+            if i > 0:  # the fingers move with the hand held where the planned approach ended
                 held = seg.grasped if seg.gripper[s] > 0 else None
-                self.track(np.repeat(seg.targets[s : s + 1], GRIP_HOLD, axis=0), seg.gripper[s], b"R")
+                self.track(np.repeat(end[None], GRIP_HOLD, axis=0), seg.gripper[s], b"R")
                 start = self.track.rec.episode.target_pose[-1]
             goal = seg.targets[e] if e < len(seg.targets) else seg.targets[e - 1]
-            run = RRun(start, goal, e - s, held, seg.targets[s:e], float(seg.gripper[s]))
+            event = None if e == b else ("grasp" if seg.gripper[e] > 0 else "release")
+            run = RRun(start, goal, e - s, held, seg.targets[s:e], float(seg.gripper[s]), event, seg.grasped)
             self.track(plan_run(self.env, ctx, run, seed + i), seg.gripper[s], b"R")
+            end = self._settle(ctx, run, seg.gripper[s])
+
+    def _settle(self, ctx: ReplanContext, run: RRun, grip: float) -> np.ndarray:
+        """Where the run ends: a grasp or release happens where its stage's sub-goal holds on the live
+        keypoints, judged on arrival (objects dropped at reset may still be settling when the run is
+        planned: a Square nut sits 6 cm above its resting place then); a short straight move gets there."""
+        end = settle_goal(self.env, ctx, run).goal
+        if end is not run.goal:
+            last = self.track.rec.episode.target_pose[-1]
+            n = int(np.ceil(np.linalg.norm(end[:3, 3] - last[:3, 3]) / 0.01))
+            if n > 0:
+                self.track(G.interpolate_poses(last, end, n), grip, b"R")
+        return end
 
     def _closed_loop(self, seg: Segment, a: int, b: int) -> tuple[CatchUp | None, Servo | None]:
         """The execution extras that act on poses a..b of ``seg`` (both only while an object is held)."""

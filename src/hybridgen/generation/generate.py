@@ -31,6 +31,7 @@ class GenStats:
     planner_failures: int = 0
     planner_seconds: float = 0.0
     planner_failure_reasons: dict[str, int] = field(default_factory=dict)  # why plans fell back to the source path
+    subgoal_ends: dict[str, int] = field(default_factory=dict)  # runs ending at a grasp/release: met / refined / unmet
 
     @property
     def rate(self) -> float:
@@ -146,6 +147,8 @@ def _account_record(stats: GenStats, rec: dict) -> None:
     stats.planner_seconds += secs
     for why, n in rec["planner_reasons"].items():
         stats.planner_failure_reasons[why] = stats.planner_failure_reasons.get(why, 0) + n
+    for what, n in rec.get("subgoals", {}).items():
+        stats.subgoal_ends[what] = stats.subgoal_ends.get(what, 0) + n
     stats.seconds = max(stats.seconds, rec.get("seconds", 0.0))
     if rec["result"] == "sim_error":
         return
@@ -167,6 +170,11 @@ class _Outcome:
     seconds: float
     planner: tuple[int, int, float]
     planner_reasons: dict[str, int] = field(default_factory=dict)
+    subgoals: dict[str, int] = field(default_factory=dict)
+
+
+def _delta(after: dict[str, int], before: dict[str, int]) -> dict[str, int]:
+    return {k: n - before.get(k, 0) for k, n in after.items() if n - before.get(k, 0)}
 
 
 def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras, ctx) -> _Outcome:
@@ -174,6 +182,7 @@ def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras
     t0 = time.perf_counter()
     before = ctx.snapshot() if ctx is not None else (0, 0, 0.0)
     reasons_before = dict(ctx.reasons) if ctx is not None else {}
+    subgoals_before = dict(getattr(ctx, "subgoals", {}))
     result, errors = None, 0
     for retry in range(cfg.max_sim_retries + 1):
         try:
@@ -183,8 +192,9 @@ def _attempt(env: Simulator, sources, cfg: GenerationConfig, index: int, cameras
             errors += 1
     after = ctx.snapshot() if ctx is not None else (0, 0, 0.0)
     planner = tuple(a - b for a, b in zip(after, before))
-    reasons = {k: n - reasons_before.get(k, 0) for k, n in (ctx.reasons.items() if ctx is not None else ())}
-    return _Outcome(index, result, errors, time.perf_counter() - t0, planner, {k: n for k, n in reasons.items() if n})
+    reasons = _delta(ctx.reasons, reasons_before) if ctx is not None else {}
+    subgoals = _delta(getattr(ctx, "subgoals", {}), subgoals_before)
+    return _Outcome(index, result, errors, time.perf_counter() - t0, planner, reasons, subgoals)
 
 
 class _Runner:
@@ -265,6 +275,8 @@ def _record(oc: _Outcome, seconds: float) -> dict:
     """The attempt-log line of one outcome."""
     rec = {"attempt": oc.index, "sim_errors": oc.sim_errors, "planner": list(oc.planner),
            "planner_reasons": dict(oc.planner_reasons), "seconds": seconds}
+    if oc.subgoals:
+        rec["subgoals"] = dict(oc.subgoals)
     if oc.result is None:
         return {**rec, "result": "sim_error"}
     rec["steps"] = oc.result.steps

@@ -9,7 +9,7 @@ poses of that run, and is counted.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -19,7 +19,8 @@ from ..constraints.program import ConstraintProgram, Stage, parse_program
 from ..keypoints.bundled import bundled_keypoints
 from ..keypoints.keypoint import END_EFFECTOR, Keypoint, end_effector_index, env_poses, world_points
 from ..planning import PathPlanner
-from ..planning.replan import plan_replannable
+from ..planning.replan import plan_replannable, program_subgoal_constraints
+from ..planning.subgoal import refine_goal, subgoal_cost
 from ..sim.interface import Simulator
 
 
@@ -34,6 +35,7 @@ class ReplanContext:
     failures: int = 0
     seconds: float = 0.0
     reasons: dict[str, int] = field(default_factory=dict)
+    subgoals: dict[str, int] = field(default_factory=dict)  # runs ending at a grasp/release: met / moved / unmet
 
     def __reduce__(self):
         """Picklable for worker processes: the program travels as its checked source text."""
@@ -77,6 +79,19 @@ class ReplanContext:
         costs = [(c, s.index) for s in _free_stages(stages) if (c := _approach_cost(s, goal[:3, 3], kp, self.ee_index)) is not None]
         return stages[min(costs)[1] - 1] if costs else None
 
+    def stage_at_event(self, event: str, obj: str | None) -> Stage | None:
+        """The stage whose grasp (``event`` "grasp") or release ("release") is of a keypoint on ``obj``."""
+        if self.program is None or obj is None:
+            return None
+        for s in self.program.stages:
+            k = s.grasp_keypoint if event == "grasp" else s.release_keypoint
+            if 0 <= k < len(self.keypoints) and self.keypoints[k].body == obj:
+                return s
+        return None
+
+    def count_subgoal(self, outcome: str) -> None:
+        self.subgoals[outcome] = self.subgoals.get(outcome, 0) + 1
+
     @property
     def ee_index(self) -> int | None:
         return end_effector_index(self.keypoints)
@@ -104,7 +119,9 @@ class RRun:
     """One replannable run: from ``start`` to ``goal`` in about ``steps`` steps, what is held, the source's poses.
 
     The gripper is one value for the whole run: the executor splits a source's R run at its
-    gripper events, so a grasp happens at the end of a planned approach, not never.
+    gripper events, so a grasp happens at the end of a planned approach, not never. ``event``
+    says what happens at the run's end ("grasp" of ``grasped``, "release" of ``held``, or None:
+    an expert-dependent run begins there).
     """
 
     start: np.ndarray
@@ -113,6 +130,41 @@ class RRun:
     held: str | None
     fallback: np.ndarray  # the transformed source poses, used when the planner fails
     gripper: float
+    event: str | None = None
+    grasped: str | None = None
+
+
+def settle_goal(env: Simulator, ctx: ReplanContext, run: RRun) -> RRun:
+    """Judge (and with ``subgoal_ends="move"`` meet) the stage's sub-goal where a run ends in a grasp or release.
+
+    The end is the source's event pose transformed to this scene; the stage's sub-goal
+    constraints (the hand at the handle, the nut down the peg) judge it on the live keypoints.
+    "check" (the default) counts met / unmet and keeps the demonstrated pose; "move" lets
+    :func:`hybridgen.planning.subgoal.refine_goal` move it (the paper's literal reading: on a
+    model-style program whose grasp keypoint was a nut part 7.7 cm from the handle, "move" made
+    2/20 square_d0 attempts and "check" 14/20). A run that ends where an expert-dependent run
+    begins keeps its end: the expert segment's first pose.
+    """
+    cfg = getattr(ctx.planner, "config", None)
+    if run.event is None or ctx.program is None or cfg is None or cfg.subgoal_ends == "off":
+        return run
+    stage = ctx.stage_at_event(run.event, run.grasped if run.event == "grasp" else run.held)
+    if stage is None or not stage.subgoals:
+        ctx.count_subgoal("none")
+        return run
+    moving = [i for i in ctx.held_indices(run.held) if not ctx.keypoints[i].on_hand]
+    cons = program_subgoal_constraints(stage, moving)
+    args = (cons, ctx.world_keypoints(env), moving, env.eef_pose(), ctx.ee_index)
+    if cfg.subgoal_ends == "check":
+        cost = subgoal_cost(cons, run.goal, *args[1:])
+        ctx.count_subgoal("error" if any(c.errors for c in cons) else ("met" if cost <= cfg.subgoal_tol else "unmet"))
+        return run
+    res = refine_goal(run.goal, *args, cfg.subgoal_tol, cfg.subgoal_max_shift)
+    if any(c.errors for c in cons):
+        ctx.count_subgoal("error")
+        return run
+    ctx.count_subgoal("met" if not res.refined else ("moved" if res.met(cfg.subgoal_tol) else "unmet"))
+    return replace(run, goal=res.goal) if res.refined else run
 
 
 def plan_run(env: Simulator, ctx: ReplanContext, run: RRun, seed: int) -> np.ndarray:

@@ -8,6 +8,7 @@ from ..errors import ConfigError
 
 SOLVERS = ("slsqp", "lbfgsb")
 SDF_BACKENDS = ("voxel", "analytic", "mujoco")
+SUBGOAL_ENDS = ("off", "check", "move")
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,11 @@ class PlannerConfig:
     goal_rot_tol: float = 0.0524  # rad (3 deg)
     # targets beyond reach (a demo's saturated OSC goals): plan to the reachable pose nearest them (False: fail)
     reach_ends: bool = True
+    # sub-goal constraints at a run's end where a grasp or release happens inside it (planning/subgoal.py):
+    # "check" judges and counts them on arrival, "move" also moves the end to meet them, "off" skips them
+    subgoal_ends: str = "check"
+    subgoal_tol: float = 0.02  # a summed sub-goal cost <= this counts as met (the end is kept)
+    subgoal_max_shift: float = 0.03  # m: an end moves at most this far to meet its sub-goal
     # diversity: try a seeded random detour of this scale (m) before the straight line (0: shortest path first)
     explore: float = 0.0
 
@@ -75,6 +81,12 @@ class PlannerConfig:
             raise ConfigError(f"sdf_backend={self.sdf_backend!r}: expected one of {SDF_BACKENDS}")
         if self.explore < 0:
             raise ConfigError(f"explore={self.explore}: expected >= 0 (m)")
+        if self.subgoal_ends not in SUBGOAL_ENDS:
+            raise ConfigError(f"subgoal_ends={self.subgoal_ends!r}: expected one of {SUBGOAL_ENDS}")
+        if self.subgoal_tol < 0 or self.subgoal_max_shift < 0:
+            raise ConfigError(
+                f"subgoal_tol={self.subgoal_tol}, subgoal_max_shift={self.subgoal_max_shift}: expected >= 0"
+            )
         if self.ik_dense_deg < 0:
             raise ConfigError(f"ik_dense_deg={self.ik_dense_deg}: expected >= 0 (deg; 0 turns the scan off)")
         for name in ("w_path", "w_collision", "w_length", "w_ik"):

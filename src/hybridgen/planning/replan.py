@@ -110,6 +110,12 @@ def program_path_constraints(program: Any, stage: int, held_indices: Sequence[in
     return [_ProgramConstraint(c, held) for c in program.stages[stage - 1].paths]
 
 
+def program_subgoal_constraints(stage: Any, held_indices: Sequence[int] = ()) -> list[PathConstraint]:
+    """Sub-goal constraints of a program :class:`Stage` as callables, grasp helper bound to ``held_indices``."""
+    held = frozenset(int(i) for i in held_indices)
+    return [_ProgramConstraint(c, held) for c in stage.subgoals]
+
+
 def world_keypoints(env: Simulator, key: Sequence[Keypoint], ee_pose: np.ndarray | None = None) -> np.ndarray:
     """(K, 3) world keypoints of a keypoint key (``bundled_keypoints(family)``), row = keypoint index.
 
