@@ -143,7 +143,7 @@ def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, 
     def pod_over_holder(z_above_rim: float):
         def goal(e: Simulator) -> np.ndarray:
             m = _machine(e)
-            pos = m[:3, 3] + [0, 0, holder_top + z_above_rim]
+            pos = m[:3, :3] @ [0.0, COFFEE.holder_y, holder_top + z_above_rim] + m[:3, 3]
             return _eef_for(e, "coffee_pod", G.make_pose(pos, m[:3, :3]))
 
         return goal

@@ -51,6 +51,7 @@ class CoffeeDims:
     # optional drip plate in front of the pedestal (CoffeePreparation's mug area)
     mug_plate_half: tuple[float, float, float] = (0.05, 0.06, 0.003)
     mug_area_y: float = 0.11  # plate centre: a mug's handle clears the pedestal at any yaw
+    holder_y: float = 0.106  # holder centre in the machine frame: MimicGen's origin is its bounding-box centre
 
     @property
     def floor_z(self) -> float:
@@ -69,7 +70,7 @@ class CoffeeDims:
     @property
     def hinge(self) -> tuple[float, float, float]:
         """Hinge axis point in the machine frame (axis along body x)."""
-        return (0.0, -(self.holder_inner + self.holder_wall), self.rim_z + 0.004)
+        return (0.0, self.holder_y - (self.holder_inner + self.holder_wall), self.rim_z + 0.004)
 
 
 @dataclass(frozen=True)

@@ -60,10 +60,10 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
     ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout.
     """
     d = COFFEE
-    ph = d.pedestal_half
+    ph, y0 = d.pedestal_half, d.holder_y
     parts = [
-        geom("box", "pedestal", pos=(0, 0, ph[2]), size=ph, rgba=_DARK),
-        geom("cylinder", "floor", pos=(0, 0, 2 * ph[2] + d.floor_thick / 2), size=(d.holder_inner + d.holder_wall, d.floor_thick / 2), rgba=_STEEL),
+        geom("box", "pedestal", pos=(0, y0, ph[2]), size=ph, rgba=_DARK),
+        geom("cylinder", "floor", pos=(0, y0, 2 * ph[2] + d.floor_thick / 2), size=(d.holder_inner + d.holder_wall, d.floor_thick / 2), rgba=_STEEL),
     ]
     n = 16
     rc = d.holder_inner + d.holder_wall / 2
@@ -72,13 +72,13 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
     for k in range(n):
         phi = 2 * np.pi * k / n
         parts.append(
-            geom("box", f"wall{k}", pos=(rc * np.cos(phi), rc * np.sin(phi), zc), size=(d.holder_wall / 2, half_t, d.holder_depth / 2),
+            geom("box", f"wall{k}", pos=(rc * np.cos(phi), y0 + rc * np.sin(phi), zc), size=(d.holder_wall / 2, half_t, d.holder_depth / 2),
                  quat=quat_axis((0, 0, 1), phi), rgba=_STEEL)
         )
     hs = d.housing_half
     hinge = d.hinge
     parts.append(geom("box", "housing", pos=(0, hinge[1] - 0.045 - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
-    parts.append(site("holder", (0, 0, d.floor_z)))
+    parts.append(site("holder", (0, y0, d.floor_z)))
     if mug_area:
         parts += _mug_area()
     lh = d.lid_half
@@ -98,11 +98,11 @@ def _mug_area() -> list[str]:
     """Drip plate on the table in front of the pedestal, and a spout above it (visual only)."""
     d = COFFEE
     mp = d.mug_plate_half
-    spout = (0, d.pedestal_half[1] + 0.008, 2 * d.pedestal_half[2] - 0.008)
+    spout = (0, d.holder_y + d.pedestal_half[1] + 0.008, 2 * d.pedestal_half[2] - 0.008)
     return [
-        geom("box", "mug_plate", pos=(0, d.mug_area_y, mp[2]), size=mp, rgba=_STEEL),
+        geom("box", "mug_plate", pos=(0, d.holder_y + d.mug_area_y, mp[2]), size=mp, rgba=_STEEL),
         geom("box", "spout", pos=spout, size=(0.008, 0.008, 0.008), rgba=_DARK, contype="0", conaffinity="0"),
-        site("mug_area", (0, d.mug_area_y, d.mug_area_z)),
+        site("mug_area", (0, d.holder_y + d.mug_area_y, d.mug_area_z)),
     ]
 
 
