@@ -34,17 +34,10 @@ def test_gripper_events_are_the_steps_where_the_command_flips():
 @pytest.mark.slow
 def test_stage1_grasps_inside_an_r_run(tmp_path):
     env = make_env("square_d0")
-    demos, _ = collect(env, 2, seed=1)
-    src = tmp_path / "src.hdf5"
-    write_dataset(src, demos, env.env_args())
-    analyze_sources(src, "square_d0")  # offline program; its labels are replaced below
-    sources = load_sources(src)
-    for s in sources:  # synthetic model answer: the whole grasp subtask is R, the grasp included
-        lab = np.asarray(s.extra["pose_labels"], dtype="S1").copy()
+    src, sources = _grasp_in_r_sources(tmp_path, env)  # synthetic model answer: the grasp subtask is R
+    for s in sources:
         end = subtask_segments(s, env.task)[0][1]
-        lab[:end] = b"R"
         assert any(0 < t < end for t in gripper_events(s.gripper_action[:, 0], 0, len(s)))
-        s.extra["pose_labels"] = lab
     ctx = ReplanContext.from_bundled("square", load_stored_program(src), hybrid_planner())
     cfg = replace(hybrid_generation(GenerationConfig(task="square_d0", num=1)), replan="planner")
     results = [run_attempt(env, sources, cfg, seed, ctx=ctx) for seed in range(3)]
@@ -60,6 +53,7 @@ def test_stage1_grasps_inside_an_r_run(tmp_path):
 
 
 def _grasp_in_r_sources(tmp_path, env):
+    """Two square_d0 sources analysed offline, their whole grasp subtask (approach, grasp, lift) relabelled R."""
     demos, _ = collect(env, 2, seed=1)
     src = tmp_path / "src.hdf5"
     write_dataset(src, demos, env.env_args())

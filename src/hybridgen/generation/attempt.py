@@ -269,7 +269,7 @@ class _Executor:
         end = settle_goal(self.env, ctx, run).goal
         if end is not run.goal:
             last = self.track.rec.episode.target_pose[-1]
-            n = int(np.ceil(np.linalg.norm(end[:3, 3] - last[:3, 3]) / 0.01))
+            n = int(np.ceil(np.linalg.norm(end[:3, 3] - last[:3, 3]) / ctx.planner.config.step_pos))
             if n > 0:
                 self.track(G.interpolate_poses(last, end, n), grip, b"R")
         return end

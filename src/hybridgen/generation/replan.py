@@ -154,14 +154,16 @@ def settle_goal(env: Simulator, ctx: ReplanContext, run: RRun) -> RRun:
         return run
     moving = [i for i in ctx.held_indices(run.held) if not ctx.keypoints[i].on_hand]
     cons = program_subgoal_constraints(stage, moving)
-    args = (cons, ctx.world_keypoints(env), moving, env.eef_pose(), ctx.ee_index)
+    scene = (ctx.world_keypoints(env), moving, env.eef_pose(), ctx.ee_index)
     if cfg.subgoal_ends == "check":
-        cost = subgoal_cost(cons, run.goal, *args[1:])
-        ctx.count_subgoal("error" if any(c.errors for c in cons) else ("met" if cost <= cfg.subgoal_tol else "unmet"))
-        return run
-    res = refine_goal(run.goal, *args, cfg.subgoal_tol, cfg.subgoal_max_shift)
+        cost, res = subgoal_cost(cons, run.goal, *scene), None
+    else:
+        res = refine_goal(run.goal, cons, *scene, cfg.subgoal_tol, cfg.subgoal_max_shift)
     if any(c.errors for c in cons):
         ctx.count_subgoal("error")
+        return run
+    if res is None:
+        ctx.count_subgoal("met" if cost <= cfg.subgoal_tol else "unmet")
         return run
     ctx.count_subgoal("met" if not res.refined else ("moved" if res.met(cfg.subgoal_tol) else "unmet"))
     return replace(run, goal=res.goal) if res.refined else run
