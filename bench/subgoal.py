@@ -7,7 +7,9 @@ and ``model`` (tests/data/square_three_stage_program.py.txt on the keypoints ext
 source demo 0's scene, the way a chat model numbered from the image answers: its keypoint 1 is
 whichever nut part got number 1). Same attempt seeds for every mode.
 
-    .venv/bin/python bench/subgoal.py [--task square_d0] [--attempts 20] [--src FILE]
+    .venv/bin/python bench/subgoal.py [--task square_d0] [--attempts 20] [--out DIR]
+
+The sources are ``bench/compare.py``'s: DIR/sources/square.hdf5 (made once).
 
 Ends with ``RESULT <program>_<mode>=<rate> ...``.
 """
@@ -24,7 +26,7 @@ import numpy as np
 
 from hybridgen.constraints.program import parse_program
 from hybridgen.constraints.store import load_stored_program
-from hybridgen.dataset.hdf5 import DatasetWriter, load_sources
+from hybridgen.dataset.hdf5 import load_sources
 from hybridgen.generation.attempt import run_attempt
 from hybridgen.generation.config import GenerationConfig
 from hybridgen.generation.pipeline import hybrid_generation, hybrid_planner
@@ -32,10 +34,11 @@ from hybridgen.generation.replan import ReplanContext
 from hybridgen.keypoints.command import source_scene
 from hybridgen.keypoints.serialize import read_proposal
 from hybridgen.planning import PlannerConfig
-from hybridgen.segmentation.analyze import analyze_sources
 from hybridgen.segmentation.boundaries import subtask_segments
 from hybridgen.sim import make_env
-from hybridgen.sources.collect import collect
+
+# a sibling in bench/ (running this file puts its folder on sys.path)
+from compare import family_sources
 
 MODEL_PROGRAM = Path(__file__).parents[1] / "tests" / "data" / "square_three_stage_program.py.txt"
 
@@ -61,27 +64,14 @@ def programs(src: Path, sources: list) -> dict:
     return {"bundled": (bundled.program, bundled.keypoints), "model": (model, list(read_proposal(tmp / "kp.json")))}
 
 
-def ensure_sources(path: Path) -> None:
-    if path.exists():
-        return
-    env = make_env("square_d0")
-    writer = DatasetWriter(path, env.env_args())
-    collect(env, 10, seed=0, on_demo=writer.add)
-    writer.close()
-    env.close()
-    analyze_sources(path, "square_d0")
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--task", default="square_d0")
     p.add_argument("--attempts", type=int, default=20)
-    p.add_argument("--src", default="out/bench_subgoal/sources.hdf5")
+    p.add_argument("--out", default="out/bench_subgoal")
     p.add_argument("--seed", type=int, default=5000)
     args = p.parse_args()
-    src = Path(args.src)
-    src.parent.mkdir(parents=True, exist_ok=True)
-    ensure_sources(src)
+    src = family_sources(Path(args.out), "square", seed=0)
     sources = sources_with_grasp_in_r(src, args.task)
     cfg = replace(hybrid_generation(GenerationConfig(task=args.task, num=1)), replan="planner")
     env = make_env(args.task)
