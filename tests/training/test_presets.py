@@ -95,8 +95,17 @@ def test_image_observations_two_cameras_84px_shift_10_percent(algo):
 
 def test_cpu_preset_is_a_smaller_bc_rnn():
     cpu, paper = get_preset("cpu", "bc_rnn"), get_preset("paper", "bc_rnn")
-    assert cpu.rnn_hidden == 400 and cpu.batch_size == 100 and cpu.epochs == 300 < paper.epochs
-    assert (cpu.gmm, cpu.horizon, cpu.optim, cpu.rnn_layers) == (paper.gmm, paper.horizon, paper.optim, paper.rnn_layers)
+    assert cpu.rnn_hidden == 256 and cpu.batch_size == 100 and cpu.epochs == 200 < paper.epochs
+    assert (cpu.gmm, cpu.horizon, cpu.rnn_layers) == (paper.gmm, paper.horizon, paper.rnn_layers)
+    # a ten times larger constant learning rate, with the gradient clipped; the paper's run is unclipped
+    assert (cpu.optim.optimizer, cpu.optim.lr, cpu.optim.epoch_schedule) == ("adam", 1e-3, ())
+    assert cpu.max_grad_norm == 1.0 and paper.max_grad_norm is None and paper.optim.lr == 1e-4
+
+
+def test_max_grad_norm_reaches_robomimic_config():
+    for name, want in (("cpu", 1.0), ("paper", None)):
+        c = build_config(get_preset(name, "bc_rnn"), obs_spec("low_dim"), "d.hdf5", "out", 0)
+        assert c.train.max_grad_norm == want
 
 
 def test_unknown_names_and_epochs_are_config_errors():

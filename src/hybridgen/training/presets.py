@@ -9,14 +9,13 @@ generated configs; the BC-Transformer's context is robomimic's 10 frames. Note: 
 BC-RNN "operated in an open-loop fashion"; robomimic's ``rnn.open_loop`` (a one-observation RNN)
 is ``False`` in MimicGen's configs, and so it is here.
 
-``cpu`` presets are budgets for a 2-core machine, not the paper's numbers. The BC-RNN one is the
-robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5 modes, horizon 10, Adam 1e-4) cut
-from 2000 to 300 epochs of 100 steps (30k gradient steps): on 200 generated square_d0 demos 150 epochs
-scored 0/50 and 300 epochs 5-8/50 (README, "Training"). Its speed depends on what else runs: 7-7.6
-steps/s measured here with two trainings on the two cores, 4-4.5 beside more jobs (one torch thread),
-i.e. about 70 minutes to two hours; it is a smaller budget that learns the task a little, not 30 minutes. The paper's batch of 16 was
-tried first: 150 epochs of it (24k samples/epoch less) left a policy on 110 scripted square_d0
-demos at 0/10 successes.
+``cpu`` presets are budgets for a 2-core machine, not the paper's numbers. The BC-RNN one aims at
+about 30 minutes of training beside a second run on the other core: robomimic's low-dim BC-RNN
+(LSTM 2 x 400, Adam 1e-4, batch 100) at 300 epochs took 90 minutes there and scored 5-8/50 on 200
+generated square_d0 demos, its first insertions after 22k steps: it was step-bound. So this one takes
+more steps per minute and more progress per step: LSTM 2 x 256 (1.85x the steps/s of 400), Adam at a
+constant 1e-3 with the gradient norm clipped to 1 (a guard against the GMM likelihood's spikes at the
+larger rate), 200 epochs of 100 steps. Its measurement is in the README ("Training").
 """
 
 from __future__ import annotations
@@ -154,11 +153,13 @@ class BCRNNPreset:
     actor_layer_dims: tuple[int, ...] = ()
     batch_size: int = 16
     epochs: int = 1000
+    max_grad_norm: float | None = None  # robomimic ``train.max_grad_norm``; None: no clipping (the paper's)
     algo: str = "bc_rnn"
     robomimic_algo: str = "bc"
 
     def apply(self, config: Any) -> None:
         a = _apply_bc_gmm(config, self.optim, self.gmm, self.l2_loss_weight, self.actor_layer_dims)
+        config.train.max_grad_norm = self.max_grad_norm
         a.rnn.enabled = True
         a.rnn.rnn_type = self.rnn_type
         a.rnn.num_layers = self.rnn_layers
@@ -263,8 +264,9 @@ _PRESETS: dict[tuple[str, str], Preset] = {
     ("paper", "bc_transformer"): BCTransformerPreset("paper"),
     ("paper", "diffusion_policy"): DiffusionPolicyPreset("paper"),
     # CPU budgets: same algorithms and heads, smaller networks and fewer epochs
-    # robomimic study's low-dim BC-RNN (LSTM 2 x 400, batch 100, GMM 5) with 300 epochs instead of 2000
-    ("cpu", "bc_rnn"): BCRNNPreset("cpu", rnn_hidden=400, batch_size=100, epochs=300),
+    # 30 minutes of 2 cores: LSTM 2 x 256, batch 100, GMM 5, Adam at 1e-3 with clipping (module docstring)
+    ("cpu", "bc_rnn"): BCRNNPreset("cpu", optim=Optim("adam", 1e-3), rnn_hidden=256, batch_size=100, epochs=200,
+                                   max_grad_norm=1.0),
     ("cpu", "bc_transformer"): BCTransformerPreset("cpu", layers=4, embed_dim=256, heads=4, batch_size=64, epochs=200),
     ("cpu", "diffusion_policy"): DiffusionPolicyPreset(
         "cpu", step_embed_dim=128, down_dims=(64, 128, 256), batch_size=64, epochs=200, scheduler="ddim",
