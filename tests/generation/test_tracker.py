@@ -123,3 +123,25 @@ def test_object_servo_correction_is_clipped():
     near = _servo_target(target, G.make_pose([0.004, 0, 0], np.eye(3)), np.eye(4), 2.0)
     assert abs(far[0, 3] - 2.0 * SERVO_CLIP) < 1e-12 and abs(near[0, 3] - 0.008) < 1e-12
     assert np.allclose(far[:3, :3], target[:3, :3])  # orientation is left to the transform
+
+
+def test_noise_is_added_only_where_the_tracker_is_told_to():
+    """MimicGen's stitch runs noise-free (apply_noise_during_interpolation = false); segments get the noise."""
+
+    actions: list[np.ndarray] = []
+
+    class Rec:
+        def record(self, action, target=None):
+            actions.append(np.array(action))
+
+        def record_outcome(self, success):
+            return success
+
+    targets = np.stack([G.make_pose([0.01 * (i + 1), 0, 0], np.eye(3)) for i in range(5)])
+    track = _Tracker(SlowArm(1.0), Rec(), 0.05, np.random.default_rng(0))
+    track(targets, 1.0, b"R", noisy=False)
+    track(targets, 1.0, b"D")
+    quiet, noisy = np.array(actions[:5]), np.array(actions[5:])
+    assert np.all(quiet == 0.0)  # SlowArm's action is zeros: nothing was added
+    assert np.all(np.abs(noisy[:, :6]) > 0) and np.all(noisy[:, 6] == 0)  # noise on the arm, never the gripper
+    assert 0.02 < noisy[:, :6].std() < 0.08

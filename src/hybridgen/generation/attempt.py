@@ -198,9 +198,10 @@ class _Tracker:
         self.labels: list[bytes] = []
 
     def __call__(self, targets: np.ndarray, gripper, label: bytes, catch_up: CatchUp | None = None,
-                 servo: Servo | None = None) -> None:
+                 servo: Servo | None = None, noisy: bool = True) -> None:
         """Track ``targets``. With ``catch_up`` a lagging arm follows the path's shape instead of cutting
-        across it late; with ``servo`` the held object, not only the hand, is steered to its path."""
+        across it late; with ``servo`` the held object, not only the hand, is steered to its path;
+        ``noisy=False`` leaves the action noise off (MimicGen's stitch)."""
         grip = np.broadcast_to(np.asarray(gripper, dtype=float), (len(targets),))
         budget, t, repeated = (catch_up.budget if catch_up else 0), 0, False
         while t < len(targets):
@@ -208,7 +209,7 @@ class _Tracker:
             if servo is not None and g > 0:
                 target = _servo_target(target, servo.path[t], self.env.object_pose(servo.obj), servo.gain)
             action = self.env.target_to_action(target, g)
-            if self.noise > 0:
+            if noisy and self.noise > 0:
                 action[:6] = np.clip(action[:6] + self.noise * self.rng.standard_normal(6), -1.0, 1.0)
             self.rec.record(action, target=target)
             self.env.step(action)
@@ -237,10 +238,10 @@ class _Executor:
             if lab == b"R":
                 self._replan(seg, a, b, last_target, seed)
             else:
-                if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended
+                if j == 0:  # MimicGen's stitch: interpolate from where the last segment ended, noise-free
                     interp = G.interpolate_poses(last_target, seg.targets[a], cfg.interpolation_steps)
                     hold = np.repeat(seg.targets[a : a + 1], cfg.fixed_steps, axis=0)
-                    track(np.concatenate([interp, hold]), last_grip, b"R")
+                    track(np.concatenate([interp, hold]), last_grip, b"R", noisy=cfg.interpolation_noise)
                 track(seg.targets[a:b], seg.gripper[a:b], lab, *self._closed_loop(seg, a, b))
             last_target = track.rec.episode.target_pose[-1]
         return last_target

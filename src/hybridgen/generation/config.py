@@ -86,6 +86,8 @@ class GenerationConfig:
     action_noise: float = option(0.05, "Gaussian noise added to the arm's delta actions")
     interpolation_steps: int = option(5, "steps of MimicGen's stitch from the last target to a segment's first")
     fixed_steps: int = option(0, "steps held at a segment's first target after the stitch")
+    interpolation_noise: bool = option(False, "add --action-noise on the stitch's interpolated and held steps too "
+                                              "(MimicGen's apply_noise_during_interpolation, off in its configs)")
     seed: int = option(0, "base seed; attempt i uses a seed derived from (seed, i)")
     max_sim_retries: int = option(5, "retries (on neighbouring seeds) of an attempt the simulator failed")
     transform: str = option("object_centric", "object_centric (MimicGen) or grasp_relative (HybridGen Eq. 4, "
