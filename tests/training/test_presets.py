@@ -95,7 +95,7 @@ def test_image_observations_two_cameras_84px_shift_10_percent(algo):
 
 def test_cpu_preset_is_a_smaller_bc_rnn():
     cpu, paper = get_preset("cpu", "bc_rnn"), get_preset("paper", "bc_rnn")
-    assert cpu.rnn_hidden == 256 and cpu.batch_size == 100 and cpu.epochs == 200 < paper.epochs
+    assert cpu.rnn_hidden == 256 and cpu.batch_size == 100 and cpu.epochs == 100 < paper.epochs
     assert (cpu.gmm, cpu.horizon, cpu.rnn_layers) == (paper.gmm, paper.horizon, paper.rnn_layers)
     # a ten times larger constant learning rate, with the gradient clipped; the paper's run is unclipped
     assert (cpu.optim.optimizer, cpu.optim.lr, cpu.optim.epoch_schedule) == ("adam", 1e-3, ())

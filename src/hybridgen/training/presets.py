@@ -15,7 +15,9 @@ about 30 minutes of training beside a second run on the other core: robomimic's 
 generated square_d0 demos, its first insertions after 22k steps: it was step-bound. So this one takes
 more steps per minute and more progress per step: LSTM 2 x 256 (1.85x the steps/s of 400), Adam at a
 constant 1e-3 with the gradient norm clipped to 1 (a guard against the GMM likelihood's spikes at the
-larger rate), 200 epochs of 100 steps. Its measurement is in the README ("Training").
+larger rate), 100 epochs of 100 steps: on 200 square_d0 demos generated the same way as those above, 100
+epochs (about 20 minutes) scored 16/50 (HybridGen data) and 25/50 (MimicGen data), and another 100
+epochs did not improve either (15/50, 20/50). The README ("Training") has the runs.
 """
 
 from __future__ import annotations
@@ -265,7 +267,7 @@ _PRESETS: dict[tuple[str, str], Preset] = {
     ("paper", "diffusion_policy"): DiffusionPolicyPreset("paper"),
     # CPU budgets: same algorithms and heads, smaller networks and fewer epochs
     # 30 minutes of 2 cores: LSTM 2 x 256, batch 100, GMM 5, Adam at 1e-3 with clipping (module docstring)
-    ("cpu", "bc_rnn"): BCRNNPreset("cpu", optim=Optim("adam", 1e-3), rnn_hidden=256, batch_size=100, epochs=200,
+    ("cpu", "bc_rnn"): BCRNNPreset("cpu", optim=Optim("adam", 1e-3), rnn_hidden=256, batch_size=100, epochs=100,
                                    max_grad_norm=1.0),
     ("cpu", "bc_transformer"): BCTransformerPreset("cpu", layers=4, embed_dim=256, heads=4, batch_size=64, epochs=200),
     ("cpu", "diffusion_policy"): DiffusionPolicyPreset(
