@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -77,13 +78,20 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def cluster():
-    """ADDRESS of a 2-CPU Ray head started here (its own temp dir and session; stopped by pid)."""
+    """ADDRESS of a 2-CPU Ray head started here (its own temp dir and session; stopped by pid).
+
+    Ray 2.61 turned token authentication on by default: head and driver share a fresh token through
+    RAY_AUTH_TOKEN (older Rays ignore it).
+    """
     pytest.importorskip("ray")
     port, tmp = _free_port(), tempfile.mkdtemp(prefix="ray")
     ray_bin = Path(sys.executable).with_name("ray")
+    token_before = os.environ.get("RAY_AUTH_TOKEN")
+    os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
     proc = subprocess.Popen([str(ray_bin), "start", "--head", "--block", "--num-cpus=2", f"--port={port}",
                              "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={tmp}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                            stdout=subprocess.DEVNULL, stderr=open(Path(tmp) / "start.log", "wb"),
+                            start_new_session=True)
     address = f"127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 120
@@ -93,7 +101,8 @@ def cluster():
                 break
             except OSError:
                 if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError(f"ray start --head on {address} did not come up (exit {proc.poll()})")
+                    err = (Path(tmp) / "start.log").read_text(errors="replace")[-1500:]
+                    raise RuntimeError(f"ray start --head on {address} did not come up (exit {proc.poll()}): {err}")
                 time.sleep(0.5)
         yield address
     finally:
@@ -103,6 +112,10 @@ def cluster():
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)  # the session start_new_session made for it
             proc.wait()
+        if token_before is None:
+            os.environ.pop("RAY_AUTH_TOKEN", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN"] = token_before
 
 
 @pytest.mark.sim
