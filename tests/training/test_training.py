@@ -107,9 +107,10 @@ def test_image_obs_without_images_names_add_images(collected, tmp_path):
 
 def test_resume_continues_from_last_checkpoint(collected, tmp_path):
     out = tmp_path / "run"
-    train_tiny(collected, out, "bc_rnn", epochs=1)
+    first = train_tiny(collected, out, "bc_rnn", epochs=1)
     res = train_tiny(collected, out, "bc_rnn", epochs=2, resume=True)
     assert res.epochs_done == 2 and len(res.epoch_loss) == 2
+    assert res.train_seconds > first.train_seconds > 0  # the whole run's training time, not the resumed part's
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -275,6 +275,7 @@ class Trainer:
         result.evals = [EvalRecord(**e) for e in prev.get("evals", []) if e["epoch"] <= epoch]
         result.best = max(result.evals, key=lambda e: e.success_rate, default=None)
         result.epochs_done = epoch
+        result.train_seconds = float(prev.get("train_seconds", 0.0))  # the whole run's, not this resume's
         return result, epoch + 1
 
     # ------------------------------------------------------------------ evaluation
