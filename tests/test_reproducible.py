@@ -4,8 +4,9 @@ Two checks. On any machine, generating twice from the same config and seed write
 demos. And on a CPU whose digests are recorded below, the demos match them: a change that moves
 code must not move a single action or state; a change that is *meant* to change generation updates
 them in its own commit and says why. Digests are per CPU kind because the floating-point results
-are: numba compiles the OSC kernel for the host CPU and OpenBLAS picks its kernels by CPU, so an
-Intel and an AMD host write different (equally valid) demos from the same seed.
+are: an AMD host without AVX-512 wrote other (equally valid) demos from the same seed than the
+earlier sessions' host. Neither numba's target CPU (NUMBA_CPU_NAME=generic) nor OpenBLAS's core
+type changed them here; numpy's CPU-dispatched SIMD loops are the likely cause, not proven.
 """
 
 import hashlib
