@@ -6,7 +6,10 @@ code must not move a single action or state; a change that is *meant* to change 
 them in its own commit and says why. Digests are per CPU kind because the floating-point results
 are: an AMD host without AVX-512 wrote other (equally valid) demos from the same seed than the
 earlier sessions' host. Neither numba's target CPU (NUMBA_CPU_NAME=generic) nor OpenBLAS's core
-type changed them here; numpy's CPU-dispatched SIMD loops are the likely cause, not proven.
+type changed them here; numpy's CPU-dispatched SIMD loops are the likely cause, not proven. On a kind
+not listed, the earlier host's digests apply, unless the scripted sources (which no generator
+touches) already differ: then the host's arithmetic differs and the comparison is skipped, naming
+the digests to record.
 """
 
 import hashlib
@@ -95,6 +98,12 @@ def test_demos_match_the_digests_recorded_for_this_cpu_kind(run_dir):
         "stage2": _digest(run_dir / "run" / "stage2.hdf5"),
         "mimicgen": _digest(run_dir / "mg.hdf5"),
     }
-    want = GOLDEN.get(cpu_kind(), GOLDEN["default"])
+    kind = cpu_kind()
+    want = GOLDEN.get(kind, GOLDEN["default"])
+    if kind not in GOLDEN and got["source"] != want["source"]:
+        # the scripted sources do not go through the generators: on an unrecorded CPU kind a different source
+        # digest says this host's floating point differs, not that generation changed
+        pytest.skip(f"CPU kind {kind!r} is not recorded and its arithmetic differs (source {got['source']}); "
+                    f"record its digests: {got}")
     recorded = {k: v for k, v in want.items() if v is not None}
     assert {k: got[k] for k in recorded} == recorded, f"CPU kind {cpu_kind()!r}; all digests here: {got}"
