@@ -9,11 +9,15 @@ the compare cells. Every failed attempt gets one cause, read from its per-step r
   closed, the hand was more than ``--lag`` from its commanded target (it had not got there);
 - ``grasp missed``: the same with the hand on its target;
 - ``dropped, hand lagged at the close`` / ``dropped in the hand``: the held object moved more than
-  3 cm away from the grip site while the fingers stayed closed (a grasp that fired but did not
-  hold, or a slip in transport), with or without the hand lagging its target when it closed;
+  3 cm away from the grip site during the first closing of the fingers in a carrying subtask, before
+  they opened (a grasp that fired but did not hold, or a slip in transport), with or without the hand
+  lagging its target when it closed; later closings (Coffee's lid sweep) hold nothing and are not read;
 - ``placed off the source``: the last subtask ended with the held object more than ``--tol``
   from where the chosen source left it relative to the target object;
 - ``placed like the source``: within ``--tol`` of it, yet no success (contact, settling).
+
+Beside the causes it prints medians (successes / failures) of the hand's lag behind its target
+when the fingers close on the object and when they first open in the last subtask (the release).
 
     python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json]
 
@@ -50,18 +54,45 @@ def _first_close(grip: np.ndarray, a: int, b: int) -> int | None:
     return a + int(idx[0]) if len(idx) else None
 
 
+def _first_closed_run(grip: np.ndarray, a: int, b: int) -> tuple[int, int] | None:
+    """[start, end) of the first run of closed-gripper steps in [a, b): the hold that carries the object.
+
+    Later closings (Coffee's expert shuts the fingers again to sweep the lid after the release) hold nothing.
+    """
+    start = _first_close(grip, a, b)
+    if start is None:
+        return None
+    opened = np.flatnonzero(grip[start:b] <= 0)
+    return start, start + int(opened[0]) if len(opened) else b
+
+
 def _dropped(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> int | None:
-    """First subtask in which the held object left the closed hand, else None."""
+    """First subtask in which the held object left the closed hand before the fingers opened, else None."""
     eef, grip = np.asarray(ep.eef_pose), np.asarray(ep.gripper_action).ravel()
     for k, (a, b) in enumerate(bounds):
         held = task.held_in(k)
-        if not held or b <= a:
+        run = _first_closed_run(grip, a, b) if held and b > a else None
+        if run is None:
             continue
-        d = np.linalg.norm(np.asarray(ep.object_poses[held])[a:b, :3, 3] - eef[a:b, :3, 3], axis=1)
-        closed = grip[a:b] > 0
-        if closed.any() and (d[closed] - d[closed][0]).max() > DROP:
+        s, e = run
+        d = np.linalg.norm(np.asarray(ep.object_poses[held])[s:e, :3, 3] - eef[s:e, :3, 3], axis=1)
+        if (d - d[0]).max() > DROP:
             return k
     return None
+
+
+def _lag_at_release(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> float:
+    """Hand-to-target distance (m) when the fingers first open in the last subtask (nan if they never do)."""
+    k = len(bounds) - 1
+    a, b = bounds[k]
+    grip = np.asarray(ep.gripper_action).ravel()
+    if not task.held_in(k) or b <= a:
+        return float("nan")
+    opened = np.flatnonzero(grip[a:b] <= 0)
+    if not len(opened):
+        return float("nan")
+    t = a + int(opened[0])
+    return float(np.linalg.norm(np.asarray(ep.target_pose)[t, :3, 3] - np.asarray(ep.eef_pose)[t, :3, 3]))
 
 
 def _placement_error(ep, task: TaskSpec, src: SourceDemo) -> float:
@@ -86,6 +117,7 @@ def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_to
     c = _first_close(grip, *bounds[grasp_k]) if grasp_k is not None else None
     lag = float(np.linalg.norm(np.asarray(ep.target_pose)[c, :3, 3] - np.asarray(ep.eef_pose)[c, :3, 3])) if c is not None else float("nan")
     out["lag_at_close_m"] = lag
+    out["lag_at_release_m"] = _lag_at_release(ep, task, bounds)
     out["placement_error_m"] = _placement_error(ep, task, sources[r.src_demo_inds[-1]])
     if r.success:
         out["cause"] = None
@@ -119,7 +151,8 @@ def report(task: str, res: dict[str, list[dict]]) -> str:
     lines.append(f"{'success':<34}" + "".join(f"{sum(x['success'] for x in r):>16}" for r in res.values()))
     for cause in CAUSES:
         lines.append(f"{cause:<34}" + "".join(f"{sum(x['cause'] == cause for x in r):>16}" for r in res.values()))
-    for key, name in (("lag_at_close_m", "hand lag at the grasp, mm"), ("placement_error_m", "placement vs source, mm")):
+    for key, name in (("lag_at_close_m", "hand lag at the grasp, mm"), ("lag_at_release_m", "hand lag at the release, mm"),
+                      ("placement_error_m", "placement vs source, mm")):
         for ok in (True, False):
             cells = "".join(f"{1000 * _median(r, key, ok):>16.1f}" for r in res.values())
             lines.append(f"{name + (' (ok)' if ok else ' (fail)'):<34}" + cells)

@@ -1,0 +1,50 @@
+"""bench/failures.py's per-attempt causes, on hand-made records: a lid sweep after the release is not a drop."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from hybridgen.tasks import get_task
+
+_SPEC = importlib.util.spec_from_file_location("bench_failures", Path(__file__).parents[2] / "bench" / "failures.py")
+failures = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(failures)
+
+
+def _poses(xyz: np.ndarray) -> np.ndarray:
+    out = np.tile(np.eye(4), (len(xyz), 1, 1))
+    out[:, :3, 3] = xyz
+    return out
+
+
+def _coffee_record(slip_at: int | None):
+    """40 steps: subtask 0 (0-9, closes at 5), carry 10-29 with the pod in the hand, release at 30, re-close at 34."""
+    t = np.arange(40)
+    hand = np.stack([0.01 * t, np.zeros(40), np.full(40, 0.9)], axis=1)
+    pod = hand - [0, 0, 0.005]
+    pod[30:] = pod[29]  # left in the holder at the release; the hand moves on
+    if slip_at is not None:
+        pod[slip_at:30] = pod[slip_at]  # the pod stays behind while the hand carries on, fingers closed
+    grip = np.where((t >= 5) & (t < 30) | (t >= 34), 1.0, -1.0)
+    target = hand.copy()
+    target[30] += [0.02, 0, 0]  # the hand 2 cm behind its target at the release
+    return SimpleNamespace(eef_pose=_poses(hand), target_pose=_poses(target), gripper_action=grip[:, None],
+                           object_poses={"coffee_pod": _poses(pod), "coffee_machine": _poses(np.zeros((40, 3)))})
+
+
+def test_a_closing_after_the_release_is_not_a_drop() -> None:
+    task = get_task("coffee_d1")
+    bounds = [(0, 10), (10, 40)]
+    assert failures._dropped(_coffee_record(None), task, bounds) is None
+    assert failures._dropped(_coffee_record(12), task, bounds) == 1  # 17 steps x 1 cm behind: > 3 cm
+
+
+def test_lag_at_release_reads_the_first_opening_of_the_last_subtask() -> None:
+    task = get_task("coffee_d1")
+    lag = failures._lag_at_release(_coffee_record(None), task, [(0, 10), (10, 40)])
+    assert abs(lag - 0.02) < 1e-9
+    assert failures._first_closed_run(_coffee_record(None).gripper_action.ravel(), 10, 40) == (10, 30)
