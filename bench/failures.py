@@ -17,7 +17,9 @@ the compare cells. Every failed attempt gets one cause, read from its per-step r
 - ``placed like the source``: within ``--tol`` of it, yet no success (contact, settling).
 
 Beside the causes it prints medians (successes / failures) of the hand's lag behind its target
-when the fingers close on the object and when they first open in the last subtask (the release).
+when the fingers close on the object and when they first open in the last subtask (the release),
+and the successes binned by how far the last subtask's reference object is turned from the chosen
+source's (the transform that carries the source's path into the scene).
 
     python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json]
 
@@ -46,6 +48,7 @@ from hybridgen.tasks import TaskSpec
 
 CAUSES = ("grasp missed, hand lagged", "grasp missed", "dropped, hand lagged at the close", "dropped in the hand",
           "placed off the source", "placed like the source")
+TURN_BINS = ((0.0, 15.0), (15.0, 45.0), (45.0, 180.1))  # deg the reference object is turned from the chosen source
 DROP = 0.03  # m the held object may move away from the grip site before it counts as dropped
 
 
@@ -106,6 +109,17 @@ def _placement_error(ep, task: TaskSpec, src: SourceDemo) -> float:
     return float(np.linalg.norm(now[:3, 3] - want[:3, 3]))
 
 
+def _ref_change(ep, task: TaskSpec, src: SourceDemo, start: int) -> tuple[float, float]:
+    """How far the last subtask's reference object is turned (deg) and moved (m) from the chosen source's.
+
+    The source's pose is read at its first step: a subtask's reference is a fixture (peg, machine, tripod)
+    that does not move in a demo. The bigger the change, the farther the transform carries the source's path.
+    """
+    ref = task.subtasks[-1].object_ref
+    now, was = np.asarray(ep.object_poses[ref])[start], src.object_poses[ref][0]
+    return float(np.degrees(G.rotation_angle(now[:3, :3], was[:3, :3]))), float(np.linalg.norm(now[:3, 3] - was[:3, 3]))
+
+
 def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_tol: float, tol: float) -> dict:
     """Cause and measurements of one attempt (cause None for a success)."""
     ep = r.episode
@@ -118,6 +132,7 @@ def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_to
     lag = float(np.linalg.norm(np.asarray(ep.target_pose)[c, :3, 3] - np.asarray(ep.eef_pose)[c, :3, 3])) if c is not None else float("nan")
     out["lag_at_close_m"] = lag
     out["lag_at_release_m"] = _lag_at_release(ep, task, bounds)
+    out["ref_turn_deg"], out["ref_shift_m"] = _ref_change(ep, task, sources[r.src_demo_inds[-1]], bounds[-1][0])
     out["placement_error_m"] = _placement_error(ep, task, sources[r.src_demo_inds[-1]])
     if r.success:
         out["cause"] = None
@@ -156,6 +171,13 @@ def report(task: str, res: dict[str, list[dict]]) -> str:
         for ok in (True, False):
             cells = "".join(f"{1000 * _median(r, key, ok):>16.1f}" for r in res.values())
             lines.append(f"{name + (' (ok)' if ok else ' (fail)'):<34}" + cells)
+    lines.append(f"{'success by reference turn vs source':<34}")
+    for lo, hi in TURN_BINS:
+        cells = ""
+        for r in res.values():
+            b = [x["success"] for x in r if lo <= x["ref_turn_deg"] < hi]
+            cells += f"{f'{sum(b)}/{len(b)}':>16}"
+        lines.append(f"{f'  {lo:.0f}-{hi:.0f} deg':<34}" + cells)
     return "\n".join(lines)
 
 

@@ -48,3 +48,16 @@ def test_lag_at_release_reads_the_first_opening_of_the_last_subtask() -> None:
     lag = failures._lag_at_release(_coffee_record(None), task, [(0, 10), (10, 40)])
     assert abs(lag - 0.02) < 1e-9
     assert failures._first_closed_run(_coffee_record(None).gripper_action.ravel(), 10, 40) == (10, 30)
+
+
+def test_ref_change_reads_the_turn_and_shift_of_the_reference_object() -> None:
+    task = get_task("coffee_d1")
+    ep = _coffee_record(None)
+    turned = ep.object_poses["coffee_machine"].copy()
+    c, s = np.cos(np.radians(40)), np.sin(np.radians(40))
+    turned[:, :2, :2] = [[c, -s], [s, c]]
+    turned[:, :3, 3] = [0.1, 0.0, 0.0]
+    ep.object_poses["coffee_machine"] = turned
+    src = SimpleNamespace(object_poses={"coffee_machine": _poses(np.zeros((5, 3)))})
+    turn, shift = failures._ref_change(ep, task, src, 10)
+    assert abs(turn - 40.0) < 1e-6 and abs(shift - 0.1) < 1e-9
