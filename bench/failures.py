@@ -14,16 +14,19 @@ the compare cells. Every failed attempt gets one cause, read from its per-step r
   lagging its target when it closed; later closings (Coffee's lid sweep) hold nothing and are not read;
 - ``placed off the source``: the last subtask ended with the held object more than ``--tol``
   from where the chosen source left it relative to the target object;
-- ``placed like the source``: within ``--tol`` of it, yet no success (contact, settling).
+- ``placed like the source``: within ``--tol`` of it, yet no success (contact, settling);
+- ``a middle subtask's signal never fired``: tasks with more than two subtasks (Coffee Preparation's
+  mug placement, drawer pull), nothing dropped; ``failures by subtask`` says which.
 
 Beside the causes it prints medians (successes / failures) of the hand's lag behind its target
 when the fingers close on the object and when they first open in the last subtask (the release),
 and the successes binned by how far the last subtask's reference object is turned from the chosen
 source's (the transform that carries the source's path into the scene).
 
-    python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json]
+    python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json] [--sides mimicgen]
 
 Last line: RESULT hg_success=<x> mg_success=<x> hg_dropped=<n> mg_dropped=<n> hg_placed_off=<n> mg_placed_off=<n>
+(only the keys of the sides run)
 """
 
 from __future__ import annotations
@@ -47,8 +50,9 @@ from hybridgen.sim import Simulator, make_env
 from hybridgen.tasks import TaskSpec
 
 CAUSES = ("grasp missed, hand lagged", "grasp missed", "dropped, hand lagged at the close", "dropped in the hand",
-          "placed off the source", "placed like the source")
+          "placed off the source", "placed like the source", "a middle subtask's signal never fired")
 TURN_BINS = ((0.0, 15.0), (15.0, 45.0), (45.0, 180.1))  # deg the reference object is turned from the chosen source
+SIDES = ("hybridgen", "mimicgen")
 DROP = 0.03  # m the held object may move away from the grip site before it counts as dropped
 
 
@@ -140,6 +144,8 @@ def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_to
         out["cause"] = CAUSES[0] if lag > lag_tol else CAUSES[1]
     elif _dropped(ep, task, bounds) is not None:
         out["cause"] = CAUSES[2] if lag > lag_tol else CAUSES[3]
+    elif r.failed_subtask is not None:
+        out["cause"] = CAUSES[6]
     else:
         out["cause"] = CAUSES[4] if out["placement_error_m"] > tol else CAUSES[5]
     out["subtask"] = r.failed_subtask if r.failed_subtask is not None else len(task.subtasks) - 1
@@ -159,7 +165,7 @@ def _median(rows: list[dict], key: str, ok: bool) -> float:
     return float(np.median(v)) if v else float("nan")
 
 
-def report(task: str, res: dict[str, list[dict]]) -> str:
+def report(task: str, res: dict[str, list[dict]], subtasks: int = 0) -> str:
     n = len(next(iter(res.values())))
     lines = [f"{task}: {n} attempts per side, same attempt seeds, paper execution",
              f"{'cause':<34}" + "".join(f"{m:>16}" for m in res)]
@@ -171,6 +177,11 @@ def report(task: str, res: dict[str, list[dict]]) -> str:
         for ok in (True, False):
             cells = "".join(f"{1000 * _median(r, key, ok):>16.1f}" for r in res.values())
             lines.append(f"{name + (' (ok)' if ok else ' (fail)'):<34}" + cells)
+    if subtasks > 2:  # where the failures are, when a task has more than a grasp and a placement
+        lines.append(f"{'failures by subtask':<34}")
+        for k in range(subtasks):
+            cells = "".join(f"{sum(1 for x in r if not x['success'] and x['subtask'] == k):>16}" for r in res.values())
+            lines.append(f"{f'  subtask {k}':<34}" + cells)
     lines.append(f"{'success by reference turn vs source':<34}")
     for lo, hi in TURN_BINS:
         cells = ""
@@ -190,31 +201,42 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lag", type=float, default=0.01, help="m: a hand further than this from its target at the close lagged")
     p.add_argument("--tol", type=float, default=0.01, help="m: placement error that counts as off the source")
     p.add_argument("--out", default=None, help="JSON with every attempt's cause and measurements")
+    p.add_argument("--sides", nargs="+", choices=SIDES, default=list(SIDES),
+                   help="methods to trace (mimicgen alone needs only OUT/sources, no stage-1 pool)")
     a = p.parse_args(argv)
     root = Path(a.compare_out)
     env = make_env(a.task)
     family = env.task.family
-    pool, src = root / a.task / "hg_paper" / "stage1.hdf5", root / "sources" / f"{family}.hdf5"
-    for f in (pool, src):
-        if not f.exists():
-            sys.exit(f"{f}: missing; run bench/compare.py --cells {a.task}:hg_paper --out {root} first")
+    files = {"hybridgen": root / a.task / "hg_paper" / "stage1.hdf5", "mimicgen": root / "sources" / f"{family}.hdf5"}
+    for m in a.sides:
+        if not files[m].exists():
+            cell = f"{a.task}:hg_paper" if m == "hybridgen" else f"{a.task}:mg_paper"
+            sys.exit(f"{files[m]}: missing; run bench/compare.py --cells {cell} --out {root} first")
     base = GenerationConfig(task=a.task, seed=a.seed, execution=ExecutionConfig.preset("paper"))
-    sides = {"hybridgen": (replace(hybrid_generation(base, "grt", base.execution), replan="none"), load_sources(pool)),
-             "mimicgen": (base, load_sources(src))}
+    configs = {"hybridgen": replace(hybrid_generation(base, "grt", base.execution), replan="none"), "mimicgen": base}
+    sides = {m: (configs[m], load_sources(files[m])) for m in a.sides}
     t0 = time.perf_counter()
     res = {m: trace(env, s, cfg, a.attempts, a.lag, a.tol) for m, (cfg, s) in sides.items()}
+    n_sub = len(env.task.subtasks)
     env.close()
-    print(report(a.task, res))
+    print(report(a.task, res, n_sub))
     print(f"{time.perf_counter() - t0:.0f} s")
     if a.out:
         Path(a.out).write_text(json.dumps(res, indent=1))
-    hg, mg = res["hybridgen"], res["mimicgen"]
-    cnt = {m: Counter(x["cause"] for x in r) for m, r in res.items()}
-    print(f"RESULT hg_success={np.mean([x['success'] for x in hg]):.3f} mg_success={np.mean([x['success'] for x in mg]):.3f} "
-          f"hg_dropped={cnt['hybridgen'][CAUSES[2]] + cnt['hybridgen'][CAUSES[3]]} "
-          f"mg_dropped={cnt['mimicgen'][CAUSES[2]] + cnt['mimicgen'][CAUSES[3]]} "
-          f"hg_placed_off={cnt['hybridgen'][CAUSES[4]]} mg_placed_off={cnt['mimicgen'][CAUSES[4]]}")
+    print("RESULT " + result_line(res))
     return 0
+
+
+def result_line(res: dict[str, list[dict]]) -> str:
+    """``hg_success=... mg_success=... hg_dropped=... mg_dropped=... hg_placed_off=... mg_placed_off=...`` for the sides run."""
+    short = {"hybridgen": "hg", "mimicgen": "mg"}
+    parts: dict[str, list[str]] = {"success": [], "dropped": [], "placed_off": []}
+    for m, r in res.items():
+        cnt = Counter(x["cause"] for x in r)
+        parts["success"].append(f"{short[m]}_success={np.mean([x['success'] for x in r]):.3f}")
+        parts["dropped"].append(f"{short[m]}_dropped={cnt[CAUSES[2]] + cnt[CAUSES[3]]}")
+        parts["placed_off"].append(f"{short[m]}_placed_off={cnt[CAUSES[4]]}")
+    return " ".join(x for v in parts.values() for x in v)
 
 
 if __name__ == "__main__":

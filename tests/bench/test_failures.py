@@ -61,3 +61,11 @@ def test_ref_change_reads_the_turn_and_shift_of_the_reference_object() -> None:
     src = SimpleNamespace(object_poses={"coffee_machine": _poses(np.zeros((5, 3)))})
     turn, shift = failures._ref_change(ep, task, src, 10)
     assert abs(turn - 40.0) < 1e-6 and abs(shift - 0.1) < 1e-9
+
+
+def test_result_line_names_only_the_sides_that_ran() -> None:
+    rows = [{"success": True, "cause": None}, {"success": False, "cause": failures.CAUSES[4]},
+            {"success": False, "cause": failures.CAUSES[3]}, {"success": False, "cause": failures.CAUSES[2]}]
+    assert failures.result_line({"mimicgen": rows}) == "mg_success=0.250 mg_dropped=2 mg_placed_off=1"
+    both = failures.result_line({"hybridgen": rows[:1], "mimicgen": rows})
+    assert both == "hg_success=1.000 mg_success=0.250 hg_dropped=0 mg_dropped=2 hg_placed_off=0 mg_placed_off=1"
