@@ -34,13 +34,13 @@ pytestmark = [pytest.mark.sim, pytest.mark.slow]
 GOLDEN = {
     "AuthenticAMD AMD EPYC avx2": {
         "source": "08f3421fd8c297c7",
-        "stage1": "e733393d07981899",
+        "stage1": "634c513726d32496",  # e733393d07981899 before fixtures were drawn once per scene
         "stage2": "bc24cf2f589b5979",
         "mimicgen": "e101d674e6a67c34",
     },
     "default": {  # the CPU kind of the sessions before 2026-12-22 (not recorded by name)
         "source": "fc08f7aaa312759b",
-        "stage1": "ae438794d3e983fa",
+        "stage1": None,  # ae438794d3e983fa before fixtures were drawn once per scene; not re-recorded there
         "stage2": None,
         "mimicgen": None,
     },

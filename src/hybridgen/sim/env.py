@@ -212,13 +212,7 @@ class SimEnv:
         rng = np.random.default_rng(seed)
         np.random.seed(seed % (2**32))  # robosuite's robot init noise uses the global RNG
         self.env.rng = np.random.default_rng(seed)
-        for _ in range(100):
-            placements = {n: p.sample(rng) for n, p in self.task.movable.items()}
-            fixtures = {n: p.sample(rng) for n, p in self.task.fixtures.items()}
-            if self._separated(placements, fixtures):
-                break
-        else:
-            raise SimError(f"task {self.task.name}: no valid placement after 100 draws (min_separation too large?)")
+        placements, fixtures = self._draw_scene(rng)
         if self._foreign:  # new scenes are this environment's, not a file's older robot model
             self.env.reset_from_xml_string(self._base_xml)
             self._foreign = False
@@ -232,6 +226,26 @@ class SimEnv:
         # and controllers, so `states[0]` + `actions` reproduce the episode (robosuite's reset leaves
         # solver warm-starts and controller memory that a file cannot carry)
         self.set_state(SimState(flat=self.flat_state(), model_xml=None), xml=False)
+
+    def _draw_scene(self, rng: np.random.Generator) -> tuple[dict, dict]:
+        """Placements of the movable objects and fixtures, ``min_separation`` apart on the table.
+
+        As in MimicGen's variants (e.g. its Square_D1 draws the peg once and re-draws only the nut),
+        fixtures are drawn once and only the movable objects are re-drawn, so a fixture's position
+        stays uniform over its range; re-drawing both skewed Square D1's peg away from the nut's range
+        (a third of the pegs in x 0.2-0.3 m instead of a quarter). Fixtures are re-drawn only when they
+        clash with each other. The first draw is the same as before, so scenes that needed no re-draw
+        are unchanged.
+        """
+        placements = {n: p.sample(rng) for n, p in self.task.movable.items()}
+        fixtures = {n: p.sample(rng) for n, p in self.task.fixtures.items()}
+        for _ in range(100):
+            if self._separated(placements, fixtures):
+                return placements, fixtures
+            if not self._separated({}, fixtures):
+                fixtures = {n: p.sample(rng) for n, p in self.task.fixtures.items()}
+            placements = {n: p.sample(rng) for n, p in self.task.movable.items()}
+        raise SimError(f"task {self.task.name}: no valid placement after 100 draws (min_separation too large?)")
 
     def _separated(self, movable: dict, fixtures: dict) -> bool:
         on_table = [v for n, v in movable.items() if self.task.movable[n].relative_to is None]
