@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
+from bench import failures
 from hybridgen.tasks import get_task
-
-_SPEC = importlib.util.spec_from_file_location("bench_failures", Path(__file__).parents[2] / "bench" / "failures.py")
-failures = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(failures)
 
 
 def _poses(xyz: np.ndarray) -> np.ndarray:
