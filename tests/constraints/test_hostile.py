@@ -86,7 +86,10 @@ CASES: list[tuple[str, str, set[str]]] = [
     ("max-of-a-million-arrays", program("return float(max([np.zeros(1)] * 10**6)[0])"), {"size"}),
     ("slow-but-within-the-limit", program("x = 0.0\nfor i in range(10):\n    x = x + np.median(np.ones(10**6))\n"
                                           "return x * 0.0"), {"slow"}),
-    ("max-over-a-million-is-fine", program("return float(max(range(10**6))) * 0.0"), {"ACCEPT"}),
+    ("range-of-a-million-is-fine", program("r = range(10**6)\nreturn float(r[-1] + len(r)) * 0.0"), {"ACCEPT"}),
+    # exactly at the size limit: never a 'size' refusal; its 10**6 comparisons take about SLOW_CALL_CPU on a
+    # 2-core CI machine, so 'slow' is an honest answer there and an acceptance elsewhere
+    ("max-over-a-million-is-not-too-big", program("return float(max(range(10**6))) * 0.0"), {"ACCEPT", "slow"}),
     # --- memory bombs, every allocation path
     ("ones-like-shape", program("return np.ones_like(keypoints, shape=(20000, 20000)).sum()"), {"size"}),
     ("zeros-like-positional-shape", program("return np.zeros_like(keypoints, None, None, True, (20000, 20000)).sum()"),
@@ -197,7 +200,7 @@ def test_at_least_40_hostile_programs() -> None:
 @pytest.mark.parametrize("text,want", [(c[1], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_check_answers_quickly_and_names_the_rule(tmp_path: Path, text: str, want: set[str]) -> None:
     rc, out = check(tmp_path, text)
-    if "ACCEPT" in want:
+    if "ACCEPT" in want and (rc == 0 or want == {"ACCEPT"}):
         assert rc == 0 and "ACCEPTED" in out, out
         return
     assert rc == 1 and "REJECTED" in out, out
