@@ -57,6 +57,7 @@ class Row:
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)
     selection: str = "grt"
     replan: str = "planner"
+    symmetry: bool = False  # --symmetry: the reference object's symmetric frames (neither paper)
 
 
 def _extra(**kw) -> ExecutionConfig:  # noqa: ANN003
@@ -74,6 +75,8 @@ ROWS = {r.name: r for r in [
         ("catch_up", _extra(catch_up=60)), ("servo", _extra(servo=2.0)), ("rigid", _extra(max_grasp_drift=0.02))]
       for m, method in (("hg", "hybridgen"), ("mg", "mimicgen"))],
     Row("hg_place", "hybridgen", _extra(grt_place_weight=1.0)),  # GRT's term: MimicGen's nearest_object has none
+    Row("hg_symmetry", "hybridgen", symmetry=True),  # a method change both sides can take: measured on both
+    Row("mg_symmetry", "mimicgen", symmetry=True),
 ]}
 ABLATION_ROWS = list(ROWS)
 TABLE_ROWS = ["hg_paper", "mg_paper"]
@@ -115,7 +118,7 @@ def run_cell(task: str, row: Row, src: Path, cell: Path, attempts: int, pool: in
         return json.loads(done.read_text())
     cell.mkdir(parents=True, exist_ok=True)
     env = make_env(task)
-    base = GenerationConfig(task=task, seed=seed, execution=row.execution)
+    base = GenerationConfig(task=task, seed=seed, execution=row.execution, symmetry=row.symmetry)
     t0 = time.perf_counter()
     res: dict = {"task": task, "row": row.name, "method": row.method, "execution": asdict(row.execution)}
     sources = load_sources(src)
@@ -215,7 +218,8 @@ def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) 
         lines.append(f"{name:<14} {_fmt(r['rate'], rate_se(r['rate'], r['attempts'])):>13} {s1:>11} {pool:>6} "
                      f"{div:8.3f} ± {div_se:6.3f} {cov:8.2f} ± {cov_se:6.2f} {r['s_per_attempt']:6.2f}")
     for a, b in [("hg_paper", "mg_paper"), ("hg_enhanced", "mg_enhanced"),
-                 *[(f"hg_{x}", f"mg_{x}") for x in ("catch_up", "servo", "rigid")]]:
+                 *[(f"hg_{x}", f"mg_{x}") for x in ("catch_up", "servo", "rigid", "symmetry")],
+                 ("hg_symmetry", "mg_paper")]:
         if a in rows and b in rows:
             lines.append("  " + margin_line(a, b, rows[a], rows[b]))
     return lines

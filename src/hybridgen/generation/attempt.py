@@ -20,7 +20,7 @@ from ..sim import Simulator
 from .replan import ReplanContext, RRun, plan_run, settle_goal
 from .config import ExecutionConfig, GenerationConfig
 from .selection import Poses, make_strategy, select
-from .transforms import grasp_drift, grasp_relative, object_centric
+from .transforms import grasp_drift, grasp_relative, least_stitch, object_centric, symmetric_frames
 
 
 @dataclass
@@ -64,25 +64,37 @@ def choose_segment(
     """Select a source for subtask ``k`` (or keep ``source``) and transform its segment to the scene now."""
     sub = env.task.subtasks[k]
     held = env.task.held_in(k)
-    ref_now = env.object_pose(sub.object_ref)
-    i = source if source is not None else _select(env, sources, segments, k, cfg, rng)
+    frames = ref_frames(env, sub.object_ref, cfg)
+    i = source if source is not None else _select(env, sources, segments, k, cfg, rng, frames)
     s, e = segments[i][k]
     src = sources[i]
-    if cfg.transform == "grasp_relative" and held:
-        targets = grasp_relative(
-            src.target_pose[s:e], src.eef_pose[s], src.object_poses[held][s], src.object_poses[sub.object_ref][s],
-            ref_now, env.eef_pose(), env.object_pose(held),
-        )
-    else:
-        targets = object_centric(src.target_pose[s:e], src.object_poses[sub.object_ref][s], ref_now)
+    src_ref = src.object_poses[sub.object_ref][s]
+    carried = [_carry(src, s, e, held, src_ref, f, env, cfg) for f in frames]
+    j = least_stitch(np.stack([c[0] for c in carried]), env.eef_pose()) if len(frames) > 1 else 0
+    targets, ref_now = carried[j], frames[j]
     # where the source's held object went, carried into the scene (what the object servo tracks)
-    held_path = object_centric(src.object_poses[held][s:e], src.object_poses[sub.object_ref][s], ref_now) if held else None
+    held_path = object_centric(src.object_poses[held][s:e], src_ref, ref_now) if held else None
     grasped = env.task.held_in(k + 1) if k + 1 < len(env.task.subtasks) else None
     return Segment(targets, src.gripper_action[s:e, 0].astype(float), _labels(src)[s:e], i, held, held_path, grasped)
 
 
+def ref_frames(env: Simulator, ref: str, cfg: GenerationConfig) -> np.ndarray:
+    """(n, 4, 4) frames of the reference object now: just its pose, or (``--symmetry``) its n symmetric turns."""
+    n = env.task.symmetry.get(ref, 1) if cfg.symmetry else 1
+    return symmetric_frames(env.object_pose(ref), n)
+
+
+def _carry(src: SourceDemo, s: int, e: int, held: str | None, src_ref: np.ndarray, ref_now: np.ndarray,
+           env: Simulator, cfg: GenerationConfig) -> np.ndarray:
+    """The source's targets [s, e) carried into the scene with the reference object at ``ref_now``."""
+    if cfg.transform == "grasp_relative" and held:
+        return grasp_relative(src.target_pose[s:e], src.eef_pose[s], src.object_poses[held][s], src_ref,
+                              ref_now, env.eef_pose(), env.object_pose(held))
+    return object_centric(src.target_pose[s:e], src_ref, ref_now)
+
+
 def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: GenerationConfig,
-            rng: np.random.Generator) -> int:
+            rng: np.random.Generator, frames: np.ndarray | None = None) -> int:
     """The configured strategy's pick among the sources the execution checks admit for subtask ``k``."""
     sub, held, ex = env.task.subtasks[k], env.task.held_in(k), cfg.execution
     covers = [k] if cfg.select_src_per_subtask else range(k, len(env.task.subtasks))  # what this choice executes
@@ -92,7 +104,7 @@ def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: Ge
     strategy = make_strategy(cfg.selection, ex.grt_place_weight)
     now = Poses(env.eef_pose(), env.object_pose(sub.object_ref), env.object_pose(held) if held else None)
     cands = [_poses_at(sources[i], segments[i][k][0], sub.object_ref, held) for i in pool]
-    return pool[select(strategy, now, cands, rng, cfg.top_k)]
+    return pool[select(strategy, now, cands, rng, cfg.top_k, frames)]
 
 
 def _poses_at(src: SourceDemo, t: int, ref: str, held: str | None) -> Poses:

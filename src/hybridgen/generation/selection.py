@@ -116,8 +116,24 @@ def pick(distances: np.ndarray | None, n: int, rng: np.random.Generator, top_k: 
     return int(best[rng.integers(k)])
 
 
-def select(strategy: Strategy, now: Poses, sources: Sequence[Poses], rng: np.random.Generator, top_k: int = 3) -> int:
-    """Index of the chosen source."""
+def select(strategy: Strategy, now: Poses, sources: Sequence[Poses], rng: np.random.Generator, top_k: int = 3,
+           ref_frames: Sequence[np.ndarray] | None = None) -> int:
+    """Index of the chosen source.
+
+    ``ref_frames``: equivalent frames of a symmetric reference object now (``now.ref`` among them);
+    a source's distance is then its distance in the frame that suits it best.
+    """
     if not sources:
         raise ConfigError("no source segments to select from")
-    return pick(strategy.distances(now, sources), len(sources), rng, top_k)
+    return pick(symmetric_distances(strategy, now, sources, ref_frames), len(sources), rng, top_k)
+
+
+def symmetric_distances(strategy: Strategy, now: Poses, sources: Sequence[Poses],
+                        ref_frames: Sequence[np.ndarray] | None = None) -> np.ndarray | None:
+    """The strategy's distances, each the least over the reference object's equivalent frames."""
+    if ref_frames is None or len(ref_frames) < 2:
+        return strategy.distances(now, sources)
+    per_frame = [strategy.distances(Poses(now.eef, f, now.held), sources) for f in ref_frames]
+    if per_frame[0] is None:
+        return None
+    return np.min(np.stack(per_frame), axis=0)

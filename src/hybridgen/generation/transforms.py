@@ -62,3 +62,27 @@ def grasp_drift(eef: np.ndarray, grasped: np.ndarray, closed: np.ndarray) -> tup
     rel = np.einsum("ji,njk->nik", g[0, :3, :3], g[:, :3, :3])
     cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
     return float(dp), float(np.arccos(cos).max())
+
+
+def symmetric_frames(frame: np.ndarray, n: int) -> np.ndarray:
+    """(n, 4, 4): ``frame`` turned by 360 j / n deg about its own z axis, j = 0..n-1 (j = 0 first).
+
+    For an object that fits the same in each (a square peg: n = 4), all are valid frames for a
+    segment recorded relative to it; the turn a segment asks of the hand is then at most 180 / n deg
+    about z instead of up to 180.
+    """
+    turns = np.repeat(np.eye(4)[None], n, axis=0)
+    for j in range(1, n):
+        turns[j, :3, :3] = G.rot_z(2.0 * np.pi * j / n)
+    out = np.asarray(frame, dtype=float) @ turns
+    out[0] = frame  # the pose itself, bit for bit: n = 1 changes nothing
+    return out
+
+
+def least_stitch(first_targets: np.ndarray, eef_now: np.ndarray) -> int:
+    """Index of the candidate whose first target is nearest the hand now (MimicGen's pose metric).
+
+    The stitch from the hand to that target is the motion the segment adds; the nearest one asks
+    the smallest turn and travel of the held object.
+    """
+    return int(np.argmin([G.pose_distance(t, eef_now) for t in first_targets]))

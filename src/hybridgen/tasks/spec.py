@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import TaskError
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -75,6 +77,15 @@ class TaskSpec:
     env_kwargs: dict = field(default_factory=dict)
     models: dict[str, str] = field(default_factory=dict)  # logical name -> object model, where they differ
     removed: tuple[str, ...] = ()  # MuJoCo bodies of the base env moved out of the scene (MimicGen's Square D1/D2: the round peg)
+    # object -> n: it fits the same turned by any multiple of 360/n deg about its own z axis (the square
+    # peg: 4), so a segment relative to it may be carried in any of those n frames (``--symmetry``)
+    symmetry: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, n in self.symmetry.items():
+            if name not in self.objects or not isinstance(n, int) or n < 1:
+                raise TaskError(f"task {self.name}: symmetry[{name!r}] = {n!r}: expected an object of the task "
+                                 f"({', '.join(self.objects)}) and an integer n >= 1")
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -103,6 +114,8 @@ class TaskSpec:
         subs = " -> ".join(f"{s.object_ref}:{s.term_signal or 'end'}" for s in self.subtasks)
         if self.removed:
             lines.append(f"    removed from the scene: {', '.join(self.removed)}")
+        if self.symmetry:
+            lines.append("    symmetric about z: " + ", ".join(f"{k} {n}-fold" for k, n in self.symmetry.items()))
         lines.append(f"    subtasks: {subs}")
         lines.append(f"    success: {self.success}")
         return "\n".join(lines)
