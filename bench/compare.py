@@ -35,6 +35,7 @@ import h5py
 import numpy as np
 
 from hybridgen.config import ExecutionConfig, GenerationConfig, RunConfig
+from hybridgen.planning.config import PlannerConfig
 from hybridgen.dataset.hdf5 import DatasetWriter, load_sources
 from hybridgen.generation.generate import generate
 from hybridgen.generation.pipeline import analyze_run_sources, hybrid_generation, keypoint_context
@@ -58,6 +59,7 @@ class Row:
     selection: str = "grt"
     replan: str = "planner"
     symmetry: bool = False  # --symmetry: the reference object's symmetric frames (neither paper)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)  # stage 1's planner (HybridGen rows)
 
 
 def _extra(**kw) -> ExecutionConfig:  # noqa: ANN003
@@ -77,6 +79,7 @@ ROWS = {r.name: r for r in [
     Row("hg_place", "hybridgen", _extra(grt_place_weight=1.0)),  # GRT's term: MimicGen's nearest_object has none
     Row("hg_symmetry", "hybridgen", symmetry=True),  # a method change both sides can take: measured on both
     Row("mg_symmetry", "mimicgen", symmetry=True),
+    Row("hg_ease", "hybridgen", planner=PlannerConfig(ease=0.1)),  # replanned runs start and stop at rest
 ]}
 ABLATION_ROWS = list(ROWS)
 TABLE_ROWS = ["hg_paper", "mg_paper"]
@@ -123,7 +126,7 @@ def run_cell(task: str, row: Row, src: Path, cell: Path, attempts: int, pool: in
     res: dict = {"task": task, "row": row.name, "method": row.method, "execution": asdict(row.execution)}
     sources = load_sources(src)
     if row.method == "hybridgen":
-        ctx = keypoint_context(RunConfig(task=task, seed=seed, no_vlm=row.replan == "linear"), cell, src)
+        ctx = keypoint_context(RunConfig(task=task, seed=seed, no_vlm=row.replan == "linear", planner=row.planner), cell, src)
         s1 = replace(hybrid_generation(base, row.selection, row.execution), num=pool, max_attempts=3 * pool,
                      replan=row.replan, seed=seed + 1000)
         st1 = generate(env, sources, s1, cell / "stage1.hdf5", resume=True, progress=False, ctx=ctx)

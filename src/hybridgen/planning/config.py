@@ -40,6 +40,7 @@ class PlannerConfig:
     # output at the control rate (20 Hz OSC)
     step_pos: float = 0.01  # m per control step at most
     step_rot: float = 0.05  # rad per control step at most
+    ease: float = 0.0  # speed change per step (fraction of full speed) from and to rest at a path's ends (0: none)
     # collision
     sdf_backend: str = "analytic"  # J_c inside the optimiser: "analytic" (measured fastest) | "voxel" | "mujoco"
     voxel_size: float = 0.01  # m
@@ -75,6 +76,8 @@ class PlannerConfig:
     explore: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.ease <= 1.0:
+            raise ConfigError(f"ease={self.ease}: expected a fraction of full speed per step in [0, 1]")
         if self.solver not in SOLVERS:
             raise ConfigError(f"solver={self.solver!r}: expected one of {SOLVERS}")
         if self.sdf_backend not in SDF_BACKENDS:

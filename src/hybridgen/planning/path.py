@@ -109,22 +109,52 @@ def path_length(pos: np.ndarray, rots: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()), float(geodesic_angles(rots).sum())
 
 
+def eased_progress(total: float, ease: float) -> np.ndarray:
+    """Cumulative progress of each control step along a path ``total`` steps long at full speed.
+
+    Full speed is one unit per step; with ``ease`` > 0 the speed also changes by at most ``ease``
+    units per step, starting and ending at rest, so the arm (which lags a moving target by several
+    steps' worth) is on the path's last pose when the next segment begins and a held object is not
+    jerked at the start. ``ease`` = 0: constant full speed.
+    """
+    if total <= 0:
+        return np.array([0.0])
+    if ease <= 0:
+        n = max(1, int(np.ceil(total)))
+        return np.linspace(0.0, total, n + 1)[1:]
+    ease = min(ease, 1.0)
+    n = max(1, int(np.ceil(total)))
+    while True:  # fewest steps whose trapezoid (up by ease, flat at 1, down by ease) covers the path
+        i = np.arange(1, n + 1)
+        speed = np.minimum(1.0, ease * np.minimum(i, n + 1 - i))
+        if speed.sum() >= total:
+            break
+        n += 1
+    return np.minimum(np.cumsum(speed * (total / speed.sum())), total)  # scaled down: no limit is broken
+
+
 def resample_control_rate(
     positions: np.ndarray, rotations: np.ndarray, step_pos: float, step_rot: float, fine: int = 400,
-    linear_ends: tuple[bool, bool] = (False, False),
+    linear_ends: tuple[bool, bool] = (False, False), ease: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Dense poses (N, 4, 4) after the start, the last one the goal, no step over step_pos / step_rot.
 
     Progress is measured per fine sample as max(dp / step_pos, dθ / step_rot), so each
-    control step moves at most one limit's worth in position or rotation.
+    control step moves at most one limit's worth in position or rotation; ``ease``: see
+    :func:`eased_progress`.
     """
     ts = np.linspace(0.0, 1.0, fine)
     pos, rots = densify(positions, rotations, ts, linear_ends)
     dp = np.linalg.norm(np.diff(pos, axis=0), axis=1) / step_pos
     da = geodesic_angles(rots) / step_rot
     prog = np.concatenate([[0.0], np.cumsum(np.maximum(dp, da))])
-    n = max(1, int(np.ceil(prog[-1] * 1.02)))  # 2 % slack for the piecewise-linear progress estimate
-    t_out = np.interp(np.linspace(0.0, prog[-1], n + 1)[1:], prog, ts)
+    slack = 1.02  # 2 % slack for the piecewise-linear progress estimate
+    if ease > 0:
+        steps = eased_progress(prog[-1] * slack, ease) / slack
+    else:  # the constant-speed profile, computed as before (bit for bit: the golden digests hold)
+        n = max(1, int(np.ceil(prog[-1] * slack)))
+        steps = np.linspace(0.0, prog[-1], n + 1)[1:]
+    t_out = np.interp(steps, prog, ts)
     t_out[-1] = 1.0
     pos_o, rots_o = densify(positions, rotations, t_out, linear_ends)
     return G.make_pose(pos_o, rots_o), t_out

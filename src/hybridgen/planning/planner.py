@@ -375,7 +375,7 @@ def validate_path(
     Shared by the planner and the baseline so both are measured the same way.
     """
     ends = getattr(prob, "linear_ends", (False, False))
-    poses, t_out = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot, linear_ends=ends)
+    poses, t_out = resample_control_rate(kp, kr, cfg.step_pos, cfg.step_rot, linear_ends=ends, ease=cfg.ease)
     cvals = prob.constraint_values(poses[:, :3, 3], poses[:, :3, :3])
     max_c = float(cvals.max()) if cvals.size else 0.0
     all_poses = np.concatenate([prob.start[None], poses])
