@@ -80,9 +80,9 @@ def symmetric_frames(frame: np.ndarray, n: int) -> np.ndarray:
 
 
 def least_stitch(first_targets: np.ndarray, eef_now: np.ndarray) -> int:
-    """Index of the candidate whose first target is nearest the hand now (MimicGen's pose metric).
+    """Index of the candidate whose first target asks the hand now for the smallest turn.
 
-    The stitch from the hand to that target is the motion the segment adds; the nearest one asks
-    the smallest turn and travel of the held object.
+    A large turn of the held object is what fails (Square D1 traces: success falls from 87 % under
+    30 deg to 44 % over 90 deg; the stitch's length matters little); position breaks near-ties.
     """
-    return int(np.argmin([G.pose_distance(t, eef_now) for t in first_targets]))
+    return int(np.argmin([G.pose_distance(t, eef_now, rot_weight=10.0) for t in first_targets]))
