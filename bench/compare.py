@@ -224,8 +224,28 @@ def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) 
                  *[(f"hg_{x}", f"mg_{x}") for x in ("catch_up", "servo", "rigid", "symmetry")],
                  ("hg_symmetry", "mg_paper")]:
         if a in rows and b in rows:
-            lines.append("  " + margin_line(a, b, rows[a], rows[b]))
+            lines.append("  " + margin_line(a, b, rows[a], rows[b]) + agreement(out / task / a, out / task / b))
     return lines
+
+
+def outcomes(cell: Path) -> dict[int, bool]:
+    """Stage-2 outcome per attempt index, from the cell's attempt log."""
+    log = cell / "stage2.hdf5.attempts.jsonl"
+    if not log.exists():
+        return {}
+    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    return {int(r["attempt"]): r["result"] == "success" for r in rows}
+
+
+def agreement(cell_a: Path, cell_b: Path) -> str:
+    """'; same outcome on k of n attempt seeds (both failed m)': are failures the scenes' or each method's?"""
+    a, b = outcomes(cell_a), outcomes(cell_b)
+    common = sorted(set(a) & set(b))
+    if not common:
+        return ""
+    same = sum(a[i] == b[i] for i in common)
+    both_failed = sum(not a[i] and not b[i] for i in common)
+    return f"; same outcome on {same} of {len(common)} seeds (both failed {both_failed})"
 
 
 def margin_line(a: str, b: str, ra: dict, rb: dict) -> str:
