@@ -207,15 +207,37 @@ def _fmt(p: float, se: float) -> str:
     return f"{100 * p:5.1f} ± {100 * se:4.1f}"
 
 
-def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) -> list[str]:
+def diversity(out: Path, task: str, rows: dict[str, dict], div_n: int | None) -> tuple[int, dict[str, tuple]]:
+    """Demos per row used, and per row (path diversity, se, voxels per demo, se) on that many demos."""
     succ = [r["successes"] for r in rows.values()]
     n = min([div_n or 50, *succ]) if succ else 0
+    stats = {}
+    for name in rows:
+        paths = eef_paths(out / task / name / "stage2.hdf5", n)
+        stats[name] = (*jackknife(path_diversity, paths), *jackknife(coverage_per_demo, paths))
+    return n, stats
+
+
+def markdown_row(task: str, rows: dict[str, dict], out: Path, div_n: int | None) -> str:
+    """The README's whole-table row: HybridGen-paper vs MimicGen-paper with margin, stage 1, diversity."""
+    hg, mg = rows["hg_paper"], rows["mg_paper"]
+    _, st = diversity(out, task, {"hg_paper": hg, "mg_paper": mg}, div_n)
+    d, se, verdict = margin(hg, mg)
+    call = "tie" if verdict.startswith("tie") else f"**{verdict}**"
+    s1 = f"{hg['stage1_successes']}/{hg['stage1_attempts']}"
+    (dh, dhs, ch, chs), (dm, dms, cm, cms) = st["hg_paper"], st["mg_paper"]
+    pct = lambda r: f"{100 * r['rate']:.1f} ± {100 * rate_se(r['rate'], r['attempts']):.1f} %"  # noqa: E731
+    return (f"| {task} | {pct(hg)} | {pct(mg)} | {100 * d:+.1f} ({100 * se:.1f}): {call} | {s1} | "
+            f"{dh:.3f} ± {dhs:.3f} vs {dm:.3f} ± {dms:.3f} | {ch:.1f} ± {chs:.1f} vs {cm:.1f} ± {cms:.1f} | "
+            f"{PUBLISHED.get(task, float('nan')):.1f} % |")
+
+
+def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) -> list[str]:
+    n, stats = diversity(out, task, rows, div_n)
     lines = [f"\n{task} (MimicGen paper {PUBLISHED.get(task, float('nan')):.1f} %; diversity on {n} demos per row)",
              f"{'row':<14} {'gen % ± se':>13} {'stage 1':>11} {'pool':>6} {'path div m ± se':>17} {'voxels/demo ± se':>17} {'s/att':>6}"]
     for name, r in rows.items():
-        paths = eef_paths(out / task / name / "stage2.hdf5", n)
-        div, div_se = jackknife(path_diversity, paths)
-        cov, cov_se = jackknife(coverage_per_demo, paths)
+        div, div_se, cov, cov_se = stats[name]
         s1 = f"{r['stage1_successes']}/{r['stage1_attempts']}" if "stage1_attempts" in r else "-"
         pool = "short" if r.get("pool_short") else ("ok" if "pool_short" in r else "-")
         lines.append(f"{name:<14} {_fmt(r['rate'], rate_se(r['rate'], r['attempts'])):>13} {s1:>11} {pool:>6} "
@@ -248,11 +270,17 @@ def agreement(cell_a: Path, cell_b: Path) -> str:
     return f"; same outcome on {same} of {len(common)} seeds (both failed {both_failed})"
 
 
-def margin_line(a: str, b: str, ra: dict, rb: dict) -> str:
+def margin(ra: dict, rb: dict) -> tuple[float, float, str]:
+    """Rate difference a - b, its standard error, and the 2-se verdict."""
     d = ra["rate"] - rb["rate"]
-    se = np.hypot(rate_se(ra["rate"], ra["attempts"]), rate_se(rb["rate"], rb["attempts"]))
+    se = float(np.hypot(rate_se(ra["rate"], ra["attempts"]), rate_se(rb["rate"], rb["attempts"])))
     # equal rates are a tie even when both are 0 or 100 % (se 0)
     verdict = "tie (< 2 se)" if d == 0 or abs(d) < 2 * se else ("HybridGen ahead" if d > 0 else "MimicGen ahead")
+    return d, se, verdict
+
+
+def margin_line(a: str, b: str, ra: dict, rb: dict) -> str:
+    d, se, verdict = margin(ra, rb)
     return f"{a} - {b}: {100 * d:+.1f} points (se {100 * se:.1f}): {verdict}"
 
 
@@ -293,6 +321,7 @@ def main() -> int:
     p.add_argument("--div-n", type=int, default=None, help="demos per row for diversity (default: min successes, <= 50)")
     p.add_argument("--out", default="out/compare")
     p.add_argument("--jobs", type=int, default=1, help="cells run in this many processes")
+    p.add_argument("--markdown", action="store_true", help="table mode: also print the README's rows")
     args = p.parse_args()
     out = Path(args.out)
     cells = plan_cells(args)
@@ -329,6 +358,9 @@ def main() -> int:
                 m, se = mean_se([results[t][row] for t in subset if row in results[t]])
                 print(f"{label:<8} {short:<10} {_fmt(m, se)} over {len(subset)} variants")
                 out_kv.append(f"{label}_{short}={m:.3f}")
+        if args.markdown:
+            print("\n" + "\n".join(markdown_row(t, results[t], out, args.div_n) for t in tasks
+                                    if {"hg_paper", "mg_paper"} <= set(results[t])))
         print("RESULT " + " ".join(out_kv))
     else:
         print("RESULT " + " ".join(f"{t}_{r}={results[t][r]['rate']:.3f}" for t in results for r in results[t]))
