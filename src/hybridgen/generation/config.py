@@ -96,8 +96,8 @@ class GenerationConfig:
                        choices=REPLAN_MODES)
     select_src_per_subtask: bool = option(False, "pick a source per subtask (MimicGen keeps the first subtask's)")
     symmetry: bool = option(False, "carry a segment in whichever of its reference object's symmetric frames (the "
-                                   "task's declared n-fold symmetry about z: the square peg's 4) needs the "
-                                   "shortest stitch, and select sources by that frame too (in neither paper)")
+                                   "task's declared n-fold symmetry about z: the square peg's 4) turns the hand "
+                                   "least, and score sources in their best frame too (in neither paper)")
     execution: ExecutionConfig = field(default_factory=ExecutionConfig,
                                        metadata={"help": "execution extras", "modes": EXECUTION_MODES})
 

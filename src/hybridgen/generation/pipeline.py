@@ -69,8 +69,8 @@ class RunConfig:
     selection: str = option("grt", "HybridGen's source selection (MimicGen keeps nearest_object)",
                           choices=tuple(STRATEGIES))
     seed: int = option(0, "base seed (stage 2 uses seed + 1)")
-    symmetry: bool = option(False, "both stages carry segments in the reference object's symmetric frame that needs "
-                                   "the shortest stitch (the task's declared n-fold symmetry; in neither paper)")
+    symmetry: bool = option(False, "both stages carry segments in the reference object's symmetric frame that turns "
+                                   "the hand least (the task's declared n-fold symmetry; in neither paper)")
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
     workers: int = option(1, "attempt processes per stage and for collecting sources "
