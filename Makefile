@@ -42,6 +42,6 @@ clean:
 clean-venv:
 	rm -rf $(VENV)
 
-# after a pyproject.toml change, re-pin from a fresh unpinned install: make clean-venv install-test constraints PIN=
+# after a pyproject.toml change, re-pin from a fresh unpinned install: make clean-venv && make install-test constraints PIN=
 constraints: $(VENV)/.all
 	{ sed -n '1,3p' constraints.txt; $(BIN)/pip freeze --exclude-editable | grep -v '^hybridgen'; } > constraints.tmp && mv constraints.tmp constraints.txt
