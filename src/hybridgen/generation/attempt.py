@@ -301,7 +301,7 @@ def run_attempt(
     """Reset to scene ``seed`` and generate one demo; success is the OR over all steps."""
     rng = np.random.default_rng(seed)
     env.reset(seed)
-    segments = [subtask_segments(src, env.task, rng) for src in sources]
+    segments = [subtask_segments(src, env.task, rng, snap=cfg.snap_boundaries) for src in sources]
     rec = Recorder(env, cameras=cameras)
     track = _Tracker(env, rec, cfg.action_noise, rng)
     executor = _Executor(env, cfg, track, ctx)

@@ -98,6 +98,9 @@ class GenerationConfig:
     symmetry: bool = option(False, "carry a segment in whichever of its reference object's symmetric frames (the "
                                    "task's declared n-fold symmetry about z: the square peg's 4) turns the hand "
                                    "least, and score sources in their best frame too (in neither paper)")
+    snap_boundaries: bool = option(False, "a subtask boundary that falls inside an expert (D) run moves to the "
+                                          "run's end, so a release and lift stay with the object they were made "
+                                          "against instead of being carried with the next one (in neither paper)")
     execution: ExecutionConfig = field(default_factory=ExecutionConfig,
                                        metadata={"help": "execution extras", "modes": EXECUTION_MODES})
 

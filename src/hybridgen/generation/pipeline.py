@@ -71,6 +71,8 @@ class RunConfig:
     seed: int = option(0, "base seed (stage 2 uses seed + 1)")
     symmetry: bool = option(False, "both stages carry segments in the reference object's symmetric frame that turns "
                                    "the hand least (the task's declared n-fold symmetry; in neither paper)")
+    snap_boundaries: bool = option(False, "both stages end a subtask where the expert (D) run its boundary falls in "
+                                          "ends, so a release and lift stay with their own object (in neither paper)")
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
     workers: int = option(1, "attempt processes per stage and for collecting sources "
@@ -267,7 +269,8 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
         load_program(cfg.constraints)  # a bad file fails before sources are collected
     src = prepare_sources(cfg, run_dir)
     summary["source"] = str(src)
-    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=cfg.execution, symmetry=cfg.symmetry)
+    base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=cfg.execution, symmetry=cfg.symmetry,
+                            snap_boundaries=cfg.snap_boundaries)
     if cfg.method == "mimicgen":
         gen = replace(base, max_attempts=_cap(cfg, cfg.num))
         st = _stage(cfg, load_sources(src), gen, run_dir / "mimicgen.hdf5")

@@ -69,8 +69,10 @@ def signal_boundaries(demo: SourceDemo, task: TaskSpec, min_on: int = TERM_MIN_O
     return ends
 
 
-def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator | None = None) -> list[tuple[int, int]]:
-    """(start, end) per subtask; with ``rng`` every boundary gets its random offset."""
+def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator | None = None,
+                     snap: bool = False) -> list[tuple[int, int]]:
+    """(start, end) per subtask; with ``rng`` every boundary gets its random offset; ``snap``: see
+    :func:`snap_to_runs` (it draws nothing, so the offsets are the same either way)."""
     ends = signal_boundaries(demo, task)
     n = len(demo)
     out: list[tuple[int, int]] = []
@@ -84,7 +86,35 @@ def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator 
         start = end
     if out and out[-1][1] != n:
         out[-1] = (out[-1][0], n)
+    labels = demo.extra.get("pose_labels")
+    return snap_to_runs(out, np.asarray(labels, dtype="S1")) if snap and labels is not None else out
+
+
+SNAP_MAX_STEPS = 40  # a boundary moves at most this far; a longer expert run is the next interaction itself
+
+
+def snap_to_runs(spans: list[tuple[int, int]], labels: np.ndarray, max_steps: int = SNAP_MAX_STEPS) -> list[tuple[int, int]]:
+    """Spans with every inner boundary that falls inside an expert (D) run moved to that run's end.
+
+    A term signal fires mid-interaction (the mug is on the plate before the hand lets go and
+    lifts), so the signal + offset boundary leaves the release and the lift at the head of
+    the next subtask, where they are carried relative to the *next* object: in a scene where
+    the two objects moved apart the hand is sent back to where the previous object stood in
+    the source. Ending the previous subtask where its D run ends keeps them with the object
+    they were made against, and the next subtask starts with its R (approach) run. A run
+    longer than ``max_steps`` or one reaching the next boundary is left alone.
+    """
+    out = list(spans)
+    for k in range(len(out) - 1):
+        (a, b), (_, nxt) = out[k], out[k + 1]
+        if not (a < b < len(labels) and labels[b - 1] == b"D" and labels[b] == b"D"):
+            continue
+        r = b
+        while r < nxt and labels[r] == b"D":
+            r += 1
+        if r - b <= max_steps and r < nxt:
+            out[k], out[k + 1] = (a, r), (r, nxt)
     return out
 
 
-__all__ = ["TERM_MIN_ON", "debounce", "signal_boundaries", "subtask_segments"]
+__all__ = ["SNAP_MAX_STEPS", "TERM_MIN_ON", "debounce", "signal_boundaries", "snap_to_runs", "subtask_segments"]
