@@ -69,3 +69,22 @@ def test_model_extents_match_the_family_table(demo) -> None:
     for name in table:
         np.testing.assert_allclose(boxes[name].center, table[name].center, atol=1e-3, err_msg=name)
         np.testing.assert_allclose(boxes[name].half, table[name].half, atol=1e-3, err_msg=name)
+
+
+def test_snapped_boundaries_start_every_later_subtask_with_its_r_run(demo) -> None:
+    """--snap-boundaries on real labels: whatever offset the boundary draws, the next subtask opens with R."""
+    from hybridgen.segmentation.analyze import physics_labels
+    from hybridgen.segmentation.boundaries import snap_to_runs
+
+    env, ep = demo
+    rec, task = record_of(ep), env.task
+    res = physics_labels(rec, task)
+    lab = np.asarray(res.labels, dtype="S1")
+    ends = [b for _, b in res.detail["subtasks"]]
+    for pick in (0, 1):  # the smallest and the largest offset of every boundary
+        cut = [e + task.subtasks[k].term_offset_range[pick] for k, e in enumerate(ends[:-1])]
+        edges = [0, *cut, len(rec)]
+        snapped = snap_to_runs(list(zip(edges[:-1], edges[1:])), lab)
+        assert snapped[0][0] == 0 and snapped[-1][1] == len(rec)
+        assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(snapped, snapped[1:]))
+        assert [lab[a] for a, _ in snapped[1:]] == [b"R"] * (len(snapped) - 1), (task.name, pick, snapped)

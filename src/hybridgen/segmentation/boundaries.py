@@ -90,7 +90,7 @@ def subtask_segments(demo: SourceDemo, task: TaskSpec, rng: np.random.Generator 
     return snap_to_runs(out, np.asarray(labels, dtype="S1")) if snap and labels is not None else out
 
 
-SNAP_MAX_STEPS = 40  # a boundary moves at most this far; a longer expert run is the next interaction itself
+SNAP_MAX_STEPS = 60  # 3 s at 20 Hz: nut assembly's release and lift run 53 steps past its boundary
 
 
 def snap_to_runs(spans: list[tuple[int, int]], labels: np.ndarray, max_steps: int = SNAP_MAX_STEPS) -> list[tuple[int, int]]:
