@@ -274,17 +274,17 @@ def agreement(cell_a: Path, cell_b: Path) -> str:
     return f"; same outcome on {same} of {len(common)} seeds (both failed {both_failed})"
 
 
-def margin(ra: dict, rb: dict) -> tuple[float, float, str]:
-    """Rate difference a - b, its standard error, and the 2-se verdict."""
+def margin(ra: dict, rb: dict, names: tuple[str, str] = ("HybridGen", "MimicGen")) -> tuple[float, float, str]:
+    """Rate difference a - b, its standard error, and the 2-se verdict naming the row ahead."""
     d = ra["rate"] - rb["rate"]
     se = float(np.hypot(rate_se(ra["rate"], ra["attempts"]), rate_se(rb["rate"], rb["attempts"])))
     # equal rates are a tie even when both are 0 or 100 % (se 0)
-    verdict = "tie (< 2 se)" if d == 0 or abs(d) < 2 * se else ("HybridGen ahead" if d > 0 else "MimicGen ahead")
+    verdict = "tie (< 2 se)" if d == 0 or abs(d) < 2 * se else f"{names[0 if d > 0 else 1]} ahead"
     return d, se, verdict
 
 
 def margin_line(a: str, b: str, ra: dict, rb: dict) -> str:
-    d, se, verdict = margin(ra, rb)
+    d, se, verdict = margin(ra, rb, (a, b))
     return f"{a} - {b}: {100 * d:+.1f} points (se {100 * se:.1f}): {verdict}"
 
 

@@ -48,3 +48,12 @@ def test_markdown_row_has_rates_margin_stage1_and_diversity_on_equal_counts(tmp_
     assert (hg_div, mg_div) == (0.033, 0.017)
     hg_vox, mg_vox = (float(x.split(" ± ")[0]) for x in cells[6].split(" vs "))
     assert (hg_vox, mg_vox) == (16.0, 8.0)  # 2 cm lines each own their voxels; 1 cm lines share them in pairs
+
+
+def test_margin_line_names_the_row_ahead_not_a_method():
+    from bench.compare import margin_line
+
+    a, b = {"rate": 0.97, "attempts": 100}, {"rate": 0.85, "attempts": 100}
+    assert margin_line("mg_snap", "mg_paper", a, b).endswith("+12.0 points (se 4.0): mg_snap ahead")
+    assert margin_line("mg_paper", "mg_snap", b, a).endswith("-12.0 points (se 4.0): mg_snap ahead")
+    assert margin_line("x", "y", a, {"rate": 0.93, "attempts": 100}).endswith("tie (< 2 se)")
