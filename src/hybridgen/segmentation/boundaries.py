@@ -109,10 +109,10 @@ def snap_to_runs(spans: list[tuple[int, int]], labels: np.ndarray, max_steps: in
         (a, b), (_, nxt) = out[k], out[k + 1]
         if not (a < b < len(labels) and labels[b - 1] == b"D" and labels[b] == b"D"):
             continue
-        r = b
-        while r < nxt and labels[r] == b"D":
+        r, stop = b, min(nxt, len(labels))
+        while r < stop and labels[r] == b"D":
             r += 1
-        if r - b <= max_steps and r < nxt:
+        if r - b <= max_steps and r < stop:
             out[k], out[k + 1] = (a, r), (r, nxt)
     return out
 
