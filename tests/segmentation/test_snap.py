@@ -8,6 +8,8 @@ from hybridgen.dataset.hdf5 import SourceDemo
 from hybridgen.segmentation.boundaries import SNAP_MAX_STEPS, snap_to_runs, subtask_segments
 from hybridgen.tasks import get_task
 
+from .test_boundaries import demo_with_grasp_at
+
 
 def labels(*runs: tuple[str, int]) -> np.ndarray:
     return np.array([c.encode() for c, n in runs for _ in range(n)], dtype="S1")
@@ -43,12 +45,9 @@ def test_every_inner_boundary_snaps_and_spans_still_tile_the_demo():
 
 
 def demo(sig_on: int, lab: np.ndarray) -> SourceDemo:
-    n = len(lab)
-    sig = np.zeros(n, dtype=int)
-    sig[sig_on:] = 1
-    eye = np.repeat(np.eye(4)[None], n, axis=0)
-    return SourceDemo("demo_0", np.zeros((n, 7)), np.zeros((n, 45)), "", eye, eye, np.ones((n, 1)), {}, {"grasp": sig},
-                      extra={"pose_labels": lab})
+    d = demo_with_grasp_at(sig_on, len(lab))
+    d.extra["pose_labels"] = lab
+    return d
 
 
 def test_subtask_segments_draw_the_same_offsets_with_or_without_snapping():
