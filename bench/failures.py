@@ -24,6 +24,10 @@ and the successes binned by how far the last subtask's reference object is turne
 source's (the transform that carries the source's path into the scene).
 
     python bench/failures.py --task square_d2 --attempts 100 --compare-out OUT [--out trace.json] [--sides mimicgen]
+                             [--catch-up 60]
+
+``--catch-up`` gives both sides the same execution extra (compare's ``*_catch_up`` rows), to see which
+causes it removes.
 
 Last line: RESULT hg_success=<x> mg_success=<x> hg_dropped=<n> mg_dropped=<n> hg_placed_off=<n> mg_placed_off=<n>
 (only the keys of the sides run)
@@ -192,6 +196,12 @@ def report(task: str, res: dict[str, list[dict]], subtasks: int = 0) -> str:
     return "\n".join(lines)
 
 
+def side_configs(task: str, seed: int, catch_up: int = 0) -> dict[str, GenerationConfig]:
+    """Both sides in the paper's execution (plus catch-up when asked); HybridGen replays its stage-1 pool unplanned."""
+    base = GenerationConfig(task=task, seed=seed, execution=replace(ExecutionConfig.preset("paper"), catch_up=catch_up))
+    return {"hybridgen": replace(hybrid_generation(base, "grt", base.execution), replan="none"), "mimicgen": base}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", default="square_d2")
@@ -203,7 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="JSON with every attempt's cause and measurements")
     p.add_argument("--sides", nargs="+", choices=SIDES, default=list(SIDES),
                    help="methods to trace (mimicgen alone needs only OUT/sources, no stage-1 pool)")
+    p.add_argument("--catch-up", type=int, default=0, metavar="STEPS",
+                   help="give both sides the catch-up extra (at most STEPS repeats per carrying segment); 0 = the paper's execution")
     a = p.parse_args(argv)
+    if a.catch_up < 0:
+        p.error(f"--catch-up {a.catch_up}: expected >= 0")
     root = Path(a.compare_out)
     env = make_env(a.task)
     family = env.task.family
@@ -212,8 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         if not files[m].exists():
             cell = f"{a.task}:hg_paper" if m == "hybridgen" else f"{a.task}:mg_paper"
             sys.exit(f"{files[m]}: missing; run bench/compare.py --cells {cell} --out {root} first")
-    base = GenerationConfig(task=a.task, seed=a.seed, execution=ExecutionConfig.preset("paper"))
-    configs = {"hybridgen": replace(hybrid_generation(base, "grt", base.execution), replan="none"), "mimicgen": base}
+    configs = side_configs(a.task, a.seed, a.catch_up)
     sides = {m: (configs[m], load_sources(files[m])) for m in a.sides}
     t0 = time.perf_counter()
     res = {m: trace(env, s, cfg, a.attempts, a.lag, a.tol) for m, (cfg, s) in sides.items()}

@@ -64,3 +64,14 @@ def test_result_line_names_only_the_sides_that_ran() -> None:
     assert failures.result_line({"mimicgen": rows}) == "mg_success=0.250 mg_dropped=2 mg_placed_off=1"
     both = failures.result_line({"hybridgen": rows[:1], "mimicgen": rows})
     assert both == "hg_success=1.000 mg_success=0.250 hg_dropped=0 mg_dropped=2 hg_placed_off=0 mg_placed_off=1"
+
+
+def test_catch_up_gives_both_sides_compares_catch_up_execution() -> None:
+    from bench.compare import ROWS
+
+    paper = failures.side_configs("coffee_preparation_d1", 0)
+    assert paper["mimicgen"].execution == ROWS["mg_paper"].execution and paper["hybridgen"].execution == ROWS["hg_paper"].execution
+    cu = failures.side_configs("coffee_preparation_d1", 0, catch_up=60)
+    for side in ("mimicgen", "hybridgen"):
+        assert cu[side].execution == ROWS[f"{side[:1]}g_catch_up"].execution and cu[side].execution.catch_up == 60
+    assert cu["hybridgen"].replan == "none" and cu["mimicgen"].seed == 0
