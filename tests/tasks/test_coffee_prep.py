@@ -2,7 +2,7 @@
 
 Per variant: the scene builds and steps and is not solved at reset (the pod lies in the
 closed drawer); success is true for a hand-placed solved scene and false for near misses
-(pod seated but mug beside the machine; mug placed but lid open); the mug-placed and
+(pod seated but mug beside the machine; mug placed but lid open; mug half off the drip plate); the mug-placed and
 drawer-open signals follow the scene; one CLI collect whose demo replays to success.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hybridgen.sim import make_env
-from hybridgen.sim.checks import DRAWER_OPEN
+from hybridgen.sim.checks import DRAWER_OPEN, mug_placed
 from hybridgen.sim.objects.cabinet import in_interior
 from hybridgen.sim.objects.dims import COFFEE, MUG, POD
 from hybridgen.sources.collect import EXPERTS
@@ -93,9 +93,18 @@ def test_success_signals_and_near_misses():
         assert env.term_signals()["mug_place"] == 1 and not env.is_success()  # mug placed, lid open
 
         _set_joint(env, "coffee_machine", "lid_hinge", 0.0)
-        _set_free(env, "mug", area + [0.03, 0.0, 0.001], yaw - np.pi / 2)
+        _set_free(env, "mug", area + machine[:3, :3] @ [0.03, 0.0, 0.0] + [0, 0, 0.001], yaw - np.pi / 2)
         _settle(env)
-        assert env.term_signals()["mug_place"] == 0 and not env.is_success()  # mug off the plate's centre
+        assert env.term_signals()["mug_place"] == 1 and env.is_success()  # 3 cm off the plate's centre: MimicGen tests no position
+
+        edge = area + machine[:3, :3] @ [COFFEE.mug_plate_half[0], 0.0, 0.0]
+        _set_free(env, "mug", edge + [0, 0, 0.001], yaw - np.pi / 2)
+        _settle(env)
+        tilt = np.degrees(np.arccos(env.object_pose("mug")[2, 2]))
+        assert tilt > 2.6 and env.term_signals()["mug_place"] == 0 and not env.is_success()  # half off the plate: tilted
+
+        _set_free(env, "mug", area + [0, 0, 0.02], yaw - np.pi / 2)
+        assert not mug_placed(env.env)  # upright above the plate, not touching it
     finally:
         env.close()
 

@@ -145,20 +145,32 @@ def coffee_pod_inserted_lid_closed(env) -> bool:
 
 # Coffee Preparation: mug on the machine's mug area, pod from the drawer into the holder.
 
+# MimicGen's ``_check_mug_placement``: the mug's z axis within 1e-3 (cosine distance, 2.56 deg) of
+# the world's and the mug touching the plate; where on the plate is not tested.
+MUG_UPRIGHT_COS_DIST = 1e-3
+
+
+def mug_placed(env) -> bool:
+    """Mug upright and touching the machine's drip plate (MimicGen's placement test, held or not)."""
+    _, rot = _body_pose(env, "mug")
+    return bool(1.0 - rot[2, 2] < MUG_UPRIGHT_COS_DIST and env.geom_touches("coffee_machine", "mug_plate", "mug"))
+
+
 @check("mug_on_machine")
 def mug_on_machine(env) -> bool:
-    """Mug upright, let go of, its bottom on the machine's drip plate and centred on it."""
-    pos, rot = _body_pose(env, "mug")
-    _, mrot = _body_pose(env, "coffee_machine")
-    rel = mrot.T @ (pos - env.site_pos("coffee_machine", "mug_area"))
-    upright = float(rot[:, 2] @ mrot[:, 2]) > np.cos(np.deg2rad(15))
-    return bool(upright and np.hypot(rel[0], rel[1]) < 0.025 and -0.003 < rel[2] < 0.006 and not env.grasping("mug"))
+    """The mug placed (above) and let go of.
+
+    MimicGen's signal also waits for the lid to open (its lid starts closed), which comes after
+    the release; ours starts open, so the release stands in for it and the subtask still ends
+    after the hand lets go.
+    """
+    return bool(mug_placed(env) and not env.grasping("mug"))
 
 
 @check("coffee_prepared")
 def coffee_prepared(env) -> bool:
-    """Mug on the mug area, pod seated in the holder and the lid closed below 15 degrees."""
-    return bool(mug_on_machine(env) and coffee_pod_inserted_lid_closed(env))
+    """Mug placed on the drip plate, pod seated in the holder and the lid closed below 15 degrees (MimicGen's task test)."""
+    return bool(mug_placed(env) and coffee_pod_inserted_lid_closed(env))
 
 
 _register_grasp("mug")

@@ -162,6 +162,10 @@ class HybridTable(ManipulationEnv):
         """Any gripper geom touches object ``name``."""
         return bool(self.check_contact(self.robots[0].gripper["right"], self.objects[name]))
 
+    def geom_touches(self, name: str, geom: str, other: str) -> bool:
+        """Geom ``geom`` of object ``name`` is in contact with object ``other``."""
+        return bool(self.check_contact(self.objects[name].naming_prefix + geom, self.objects[other]))
+
     def site_pos(self, name: str, site: str) -> np.ndarray:
         sid = self.sim.model.site_name2id(self.objects[name].naming_prefix + site)
         return np.array(self.sim.data.site_xpos[sid])
