@@ -43,7 +43,7 @@ def test_paper_preset_adds_nothing_and_enhanced_turns_every_extra_on():
 def test_defaults_are_mimicgen_and_hybridgen_changes_transform_selection_and_sources():
     base = GenerationConfig(task="square_d1")
     assert (base.transform, base.selection, base.select_src_per_subtask, base.execution) == (
-        "object_centric", "nearest_object", False, ExecutionConfig())
+        "object_centric", None, False, ExecutionConfig())  # selection None: the task's MimicGen setting
     hyb = hybrid_generation(base, "random")
     assert hyb.transform == "grasp_relative" and hyb.selection == "random" and hyb.select_src_per_subtask
     assert hyb.execution == ExecutionConfig() and hyb.task == "square_d1"  # the paper's execution unless asked
@@ -65,3 +65,17 @@ def test_the_bundled_program_is_recognised_by_its_text_not_its_stored_origin():
     edited = text.replace("0.01", "0.02", 1)
     assert edited != text and not is_bundled(parse_program(edited, origin="offline:bundled"), "square")
     assert not is_bundled(None, "square")
+
+
+def test_mimicgen_selection_per_task_follows_its_core_configs():
+    """MimicGen's generate_core_configs.py: nearest_neighbor_object for Square and Nut Assembly, random for the rest."""
+    from hybridgen.generation.selection import STRATEGIES
+    from hybridgen.tasks import all_tasks, get_task
+
+    names = [t.name for t in all_tasks()]
+    assert len(names) == 19 and all(get_task(n).mimicgen_selection in STRATEGIES for n in names)
+    nearest = {n for n in names if get_task(n).mimicgen_selection == "nearest_object"}
+    assert nearest == {"square_d0", "square_d1", "square_d2", "nut_assembly_d0"}
+    assert {get_task(n).mimicgen_selection for n in set(names) - nearest} == {"random"}
+    with pytest.raises(ConfigError, match="selection='closest'"):
+        GenerationConfig(task="square_d1", selection="closest")

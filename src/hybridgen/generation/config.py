@@ -81,7 +81,9 @@ class GenerationConfig:
     task: str = option("square_d0", "task variant (hybridgen tasks lists them)")
     num: int = option(1000, "successful demos wanted")
     max_attempts: int | None = option(None, "stop after this many attempts (default: until --num successes)")
-    selection: str = option("nearest_object", "source selection strategy", choices=tuple(STRATEGIES))
+    selection: str | None = option(None, "source selection strategy (default: the task's MimicGen setting, "
+                                         "nearest_object on Square and Nut Assembly, random elsewhere)",
+                                   choices=tuple(STRATEGIES))
     top_k: int = option(3, "nearest strategies pick uniformly among the top k")
     action_noise: float = option(0.05, "Gaussian noise added to the arm's delta actions")
     interpolation_steps: int = option(5, "steps of MimicGen's stitch from the last target to a segment's first")
@@ -105,8 +107,8 @@ class GenerationConfig:
                                        metadata={"help": "execution extras", "modes": EXECUTION_MODES})
 
     def __post_init__(self) -> None:
-        if self.selection not in STRATEGIES:
-            raise ConfigError(f"selection={self.selection!r}: expected one of {tuple(STRATEGIES)}")
+        if self.selection is not None and self.selection not in STRATEGIES:
+            raise ConfigError(f"selection={self.selection!r}: expected None (the task's) or one of {tuple(STRATEGIES)}")
         if self.transform not in TRANSFORMS:
             raise ConfigError(f"transform={self.transform!r}: expected one of {TRANSFORMS}")
         if self.replan not in REPLAN_MODES:

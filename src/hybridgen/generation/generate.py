@@ -12,6 +12,7 @@ from .config import GenerationConfig
 from ..dataset.hdf5 import DatasetWriter, SourceDemo, demo_names, open_dataset, read_env_args
 from ..errors import GenerationError, SimError
 from ..sim import Simulator, make_env
+from ..tasks import get_task
 from .attempt import AttemptResult, attempt_seed, run_attempt
 from .backends import open_backend
 
@@ -116,7 +117,7 @@ def _load_progress(out: Path, resume: bool, cfg: GenerationConfig, env_args: dic
             raise GenerationError(f"{out}: data.attrs['env_args'] hybridgen_task is {task!r}; this run is for {cfg.task!r}")
     writer = DatasetWriter(out, env_args)
     log = _AttemptLog(ap)
-    stats = GenStats(task=cfg.task, selection=cfg.selection)
+    stats = GenStats(task=cfg.task, selection=cfg.selection or get_task(cfg.task).mimicgen_selection)
     done = _file_attempts(out)
     logged = {r["attempt"] for r in log.lines if r.get("result") == "success"}
     start = log.lines[-1]["attempt"] + 1 if log.lines else 0

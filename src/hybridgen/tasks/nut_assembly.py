@@ -39,6 +39,7 @@ NUT_ASSEMBLY_TASKS = (
         grasped={"square_peg": "square_nut", "round_peg": "round_nut"},
         min_separation=0.15,
         horizon=1000,
+        mimicgen_selection="nearest_object",
         symmetry={"square_peg": 4, "round_peg": 4},  # a centred square box and a cylinder (pegs_arena.xml)
     ),
 )

@@ -80,6 +80,9 @@ class TaskSpec:
     # object -> n: it fits the same turned by any multiple of 360/n deg about its own z axis (the square
     # peg: 4), so a segment relative to it may be carried in any of those n frames (``--symmetry``)
     symmetry: dict[str, int] = field(default_factory=dict)
+    # MimicGen's source selection for the task (its generate_core_configs.py; the first subtask's decides,
+    # as it picks one source per episode): nearest_neighbor_object for Square, Nut Assembly, Stack, random elsewhere
+    mimicgen_selection: str = "random"
 
     def __post_init__(self) -> None:
         for name, n in self.symmetry.items():

@@ -37,6 +37,7 @@ def _square(name: str, nut: Placement, peg: Placement, min_sep: float, removed: 
         min_separation=min_sep,
         horizon=500,
         removed=removed,
+        mimicgen_selection="nearest_object",
         symmetry={"square_peg": 4},  # a centred 32 mm square box (robosuite's pegs_arena.xml)
     )
 
