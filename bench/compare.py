@@ -60,6 +60,7 @@ class Row:
     replan: str = "planner"
     symmetry: bool = False  # --symmetry: the reference object's symmetric frames (neither paper)
     snap: bool = False  # --snap-boundaries: a boundary inside a D run moves to its end (neither paper)
+    ties: str = "first"  # --selection-ties: all = draw among every source tied at the k-th nearest (neither paper)
     planner: PlannerConfig = field(default_factory=PlannerConfig)  # stage 1's planner (HybridGen rows)
 
 
@@ -82,6 +83,7 @@ ROWS = {r.name: r for r in [
     Row("mg_symmetry", "mimicgen", symmetry=True),
     Row("hg_snap", "hybridgen", snap=True),  # the same: measured on both sides
     Row("mg_snap", "mimicgen", snap=True),
+    Row("hg_ties", "hybridgen", ties="all"),  # GRT's nearest-object fallback on a fixed reference (the drawer)
     Row("hg_ease", "hybridgen", planner=PlannerConfig(ease=0.1)),  # replanned runs start and stop at rest
 ]}
 ABLATION_ROWS = list(ROWS)
@@ -125,7 +127,7 @@ def run_cell(task: str, row: Row, src: Path, cell: Path, attempts: int, pool: in
     cell.mkdir(parents=True, exist_ok=True)
     env = make_env(task)
     base = GenerationConfig(task=task, seed=seed, execution=row.execution, symmetry=row.symmetry,
-                            snap_boundaries=row.snap)
+                            snap_boundaries=row.snap, selection_ties=row.ties)
     t0 = time.perf_counter()
     res: dict = {"task": task, "row": row.name, "method": row.method, "execution": asdict(row.execution)}
     sources = load_sources(src)
@@ -248,7 +250,7 @@ def report_task(task: str, rows: dict[str, dict], out: Path, div_n: int | None) 
                      f"{div:8.3f} ± {div_se:6.3f} {cov:8.2f} ± {cov_se:6.2f} {r['s_per_attempt']:6.2f}")
     for a, b in [("hg_paper", "mg_paper"), ("hg_enhanced", "mg_enhanced"),
                  *[(f"hg_{x}", f"mg_{x}") for x in ("catch_up", "servo", "rigid", "symmetry", "snap")],
-                 ("hg_symmetry", "mg_paper"), ("hg_snap", "hg_paper"), ("mg_snap", "mg_paper")]:
+                 ("hg_symmetry", "mg_paper"), ("hg_snap", "hg_paper"), ("mg_snap", "mg_paper"), ("hg_ties", "hg_paper")]:
         if a in rows and b in rows:
             lines.append("  " + margin_line(a, b, rows[a], rows[b]) + agreement(out / task / a, out / task / b))
     return lines

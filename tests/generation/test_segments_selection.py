@@ -142,3 +142,23 @@ def test_grasp_consensus_drops_isolated_grasps_and_keeps_modes():
     assert consensus_grasp_sources(sources[3:], segs[3:], 0, "square_nut", [0, 2], 0.005) == [0, 2]  # too few to judge
     lone = [_grasping(x) for x in (0.02, 0.04, 0.06)]
     assert consensus_grasp_sources(lone, segs[:3], 0, "square_nut", [0, 1, 2], 0.005) == [0, 1, 2]  # no neighbours: all
+
+
+def test_ties_at_the_kth_nearest_first_or_all():
+    """A fixed reference object (the drawer) ties every source: "first" always takes the same k, "all" draws among every one."""
+    from hybridgen.generation.selection import pick
+
+    tied = np.zeros(6)
+    firsts = {pick(tied, 6, np.random.default_rng(s), top_k=3) for s in range(200)}
+    alls = {pick(tied, 6, np.random.default_rng(s), top_k=3, ties="all") for s in range(200)}
+    assert firsts == {0, 1, 2} and alls == {0, 1, 2, 3, 4, 5}
+    # ties at the 3rd nearest only: the two nearest always in, the tied third drawn among 3 and 5, never 1 or 4
+    d = np.array([0.0, 0.5, 0.2, 0.3, 0.9, 0.3])
+    assert {pick(d, 6, np.random.default_rng(s), 3, "all") for s in range(200)} == {0, 2, 3, 5}
+    assert {pick(d, 6, np.random.default_rng(s), 3, "first") for s in range(200)} == {0, 2, 3}
+    # one draw either way: the generator's stream after a pick is the same
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    pick(tied, 6, a, 3), pick(tied, 6, b, 3, "all")
+    assert a.random() == b.random()
+    with pytest.raises(ConfigError, match="selection_ties='some'"):
+        GenerationConfig(selection_ties="some")

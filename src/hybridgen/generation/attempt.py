@@ -104,7 +104,7 @@ def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: Ge
     strategy = make_strategy(cfg.selection or env.task.mimicgen_selection, ex.grt_place_weight)
     now = Poses(env.eef_pose(), env.object_pose(sub.object_ref), env.object_pose(held) if held else None)
     cands = [_poses_at(sources[i], segments[i][k][0], sub.object_ref, held) for i in pool]
-    return pool[select(strategy, now, cands, rng, cfg.top_k, frames)]
+    return pool[select(strategy, now, cands, rng, cfg.top_k, frames, cfg.selection_ties)]
 
 
 def _poses_at(src: SourceDemo, t: int, ref: str, held: str | None) -> Poses:

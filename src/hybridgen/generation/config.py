@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from ..errors import ConfigError
 from ..options import option
-from .selection import STRATEGIES
+from .selection import STRATEGIES, TIES
 
 TRANSFORMS = ("object_centric", "grasp_relative")
 REPLAN_MODES = ("none", "planner", "linear")
@@ -85,6 +85,9 @@ class GenerationConfig:
                                          "nearest_object on Square and Nut Assembly, random elsewhere)",
                                    choices=tuple(STRATEGIES))
     top_k: int = option(3, "nearest strategies pick uniformly among the top k")
+    selection_ties: str = option("first", "candidates tied at the k-th nearest: first (the first k by index, "
+                                          "MimicGen's argsort) or all (draw among every tied one; in neither paper)",
+                                 choices=TIES)
     action_noise: float = option(0.05, "Gaussian noise added to the arm's delta actions")
     interpolation_steps: int = option(5, "steps of MimicGen's stitch from the last target to a segment's first")
     fixed_steps: int = option(0, "steps held at a segment's first target after the stitch")
@@ -115,6 +118,8 @@ class GenerationConfig:
             raise ConfigError(f"replan={self.replan!r}: expected one of {REPLAN_MODES}")
         if self.num <= 0:
             raise ConfigError(f"num={self.num}: expected a positive number of successes")
+        if self.selection_ties not in TIES:
+            raise ConfigError(f"selection_ties={self.selection_ties!r}: expected one of {TIES}")
         if self.top_k <= 0:
             raise ConfigError(f"top_k={self.top_k}: expected >= 1")
         if self.action_noise < 0:

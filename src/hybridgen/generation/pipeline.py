@@ -35,7 +35,7 @@ from .backends import ParallelConfig
 from .config import EXECUTION_MODES, ExecutionConfig, GenerationConfig
 from .generate import GenStats, generate
 from .replan import ReplanContext
-from .selection import STRATEGIES
+from .selection import STRATEGIES, TIES
 
 METHODS = ("hybridgen", "mimicgen")
 
@@ -73,6 +73,10 @@ class RunConfig:
                                    "the hand least (the task's declared n-fold symmetry; in neither paper)")
     snap_boundaries: bool = option(False, "both stages end a subtask where the expert (D) run its boundary falls in "
                                           "ends, so a release and lift stay with their own object (in neither paper)")
+    selection_ties: str = option("first", "both stages: candidates tied at the k-th nearest source (a fixed "
+                                          "reference object ties them all): first (the first k by index, MimicGen's "
+                                          "argsort) or all (draw among every tied one; in neither paper)",
+                                 choices=TIES)
     max_attempts_factor: float = option(6.0, "give up on a stage after this many attempts per wanted demo")
     progress: bool = option(True, "progress bar with live success rate")
     workers: int = option(1, "attempt processes per stage and for collecting sources "
@@ -88,6 +92,8 @@ class RunConfig:
             raise ConfigError(f"method={self.method!r}: expected one of {METHODS}")
         if self.sources <= 0 or self.stage1 <= 0 or self.num <= 0:
             raise ConfigError(f"sources={self.sources}, stage1={self.stage1}, num={self.num}: expected positive")
+        if self.selection_ties not in TIES:
+            raise ConfigError(f"selection_ties={self.selection_ties!r}: expected one of {TIES}")
         if self.selection not in STRATEGIES:
             raise ConfigError(f"selection={self.selection!r}: expected one of {tuple(STRATEGIES)}")
         if self.vlm not in BACKENDS:
@@ -270,7 +276,7 @@ def _run_stages(cfg: RunConfig, run_dir: Path, summary: dict) -> None:
     src = prepare_sources(cfg, run_dir)
     summary["source"] = str(src)
     base = GenerationConfig(task=cfg.task, num=cfg.num, seed=cfg.seed, execution=cfg.execution, symmetry=cfg.symmetry,
-                            snap_boundaries=cfg.snap_boundaries)
+                            snap_boundaries=cfg.snap_boundaries, selection_ties=cfg.selection_ties)
     if cfg.method == "mimicgen":
         gen = replace(base, max_attempts=_cap(cfg, cfg.num))
         st = _stage(cfg, load_sources(src), gen, run_dir / "mimicgen.hdf5")

@@ -105,19 +105,32 @@ def make_strategy(name: str, place_weight: float = 0.0) -> Strategy:
     return GraspRelative(place_weight) if name == GraspRelative.name else STRATEGIES[name]()
 
 
-def pick(distances: np.ndarray | None, n: int, rng: np.random.Generator, top_k: int = 3) -> int:
-    """Index among ``n`` candidates: uniform if no distances, else uniform among the ``top_k`` nearest."""
+TIES = ("first", "all")
+TIE_TOL = 1e-9  # distances this close to the k-th nearest tie with it
+
+
+def pick(distances: np.ndarray | None, n: int, rng: np.random.Generator, top_k: int = 3, ties: str = "first") -> int:
+    """Index among ``n`` candidates: uniform if no distances, else uniform among the ``top_k`` nearest.
+
+    ``ties="first"`` takes the first ``top_k`` in index order among equals (MimicGen's argsort):
+    with a fixed reference object every candidate ties, so the same ``top_k`` are always taken.
+    ``"all"`` draws among every candidate within ``TIE_TOL`` of the k-th nearest. One ``integers`` call either way.
+    """
     if n == 0:
         raise ConfigError("no source segments to select from")
     if distances is None:
         return int(rng.integers(n))
     k = min(top_k, n)
-    best = np.argsort(distances, kind="stable")[:k]
-    return int(best[rng.integers(k)])
+    if ties == "all":
+        d = np.asarray(distances, dtype=float)
+        best = np.flatnonzero(d <= np.sort(d)[k - 1] + TIE_TOL)
+    else:
+        best = np.argsort(distances, kind="stable")[:k]
+    return int(best[rng.integers(len(best))])
 
 
 def select(strategy: Strategy, now: Poses, sources: Sequence[Poses], rng: np.random.Generator, top_k: int = 3,
-           ref_frames: Sequence[np.ndarray] | None = None) -> int:
+           ref_frames: Sequence[np.ndarray] | None = None, ties: str = "first") -> int:
     """Index of the chosen source.
 
     ``ref_frames``: equivalent frames of a symmetric reference object now (``now.ref`` among them);
@@ -125,7 +138,7 @@ def select(strategy: Strategy, now: Poses, sources: Sequence[Poses], rng: np.ran
     """
     if not sources:
         raise ConfigError("no source segments to select from")
-    return pick(symmetric_distances(strategy, now, sources, ref_frames), len(sources), rng, top_k)
+    return pick(symmetric_distances(strategy, now, sources, ref_frames), len(sources), rng, top_k, ties)
 
 
 def symmetric_distances(strategy: Strategy, now: Poses, sources: Sequence[Poses],
