@@ -101,7 +101,7 @@ def _select(env: Simulator, sources: list[SourceDemo], segments, k: int, cfg: Ge
     pool = rigid_sources(sources, segments, [(j, env.task.held_in(j)) for j in covers if env.task.held_in(j)], ex)
     if pool and ex.grasp_consensus is not None and k + 1 < len(env.task.subtasks) and not held:
         pool = consensus_grasp_sources(sources, segments, k, env.task.held_in(k + 1), pool, ex.grasp_consensus)
-    strategy = make_strategy(cfg.selection or env.task.mimicgen_selection, ex.grt_place_weight)
+    strategy = make_strategy(cfg.selection_for(env.task), ex.grt_place_weight)
     now = Poses(env.eef_pose(), env.object_pose(sub.object_ref), env.object_pose(held) if held else None)
     cands = [_poses_at(sources[i], segments[i][k][0], sub.object_ref, held) for i in pool]
     return pool[select(strategy, now, cands, rng, cfg.top_k, frames, cfg.selection_ties)]

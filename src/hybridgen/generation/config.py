@@ -109,6 +109,10 @@ class GenerationConfig:
     execution: ExecutionConfig = field(default_factory=ExecutionConfig,
                                        metadata={"help": "execution extras", "modes": EXECUTION_MODES})
 
+    def selection_for(self, task) -> str:  # noqa: ANN001 - a TaskSpec (tasks imports nothing from here)
+        """The strategy this run uses on ``task``: ``selection``, or the task's MimicGen setting when None."""
+        return self.selection or task.mimicgen_selection
+
     def __post_init__(self) -> None:
         if self.selection is not None and self.selection not in STRATEGIES:
             raise ConfigError(f"selection={self.selection!r}: expected None (the task's) or one of {tuple(STRATEGIES)}")

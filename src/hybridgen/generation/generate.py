@@ -117,7 +117,7 @@ def _load_progress(out: Path, resume: bool, cfg: GenerationConfig, env_args: dic
             raise GenerationError(f"{out}: data.attrs['env_args'] hybridgen_task is {task!r}; this run is for {cfg.task!r}")
     writer = DatasetWriter(out, env_args)
     log = _AttemptLog(ap)
-    stats = GenStats(task=cfg.task, selection=cfg.selection or get_task(cfg.task).mimicgen_selection)
+    stats = GenStats(task=cfg.task, selection=cfg.selection_for(get_task(cfg.task)))
     done = _file_attempts(out)
     logged = {r["attempt"] for r in log.lines if r.get("result") == "success"}
     start = log.lines[-1]["attempt"] + 1 if log.lines else 0
