@@ -12,7 +12,7 @@ import pytest
 
 from hybridgen.sim import make_env
 from hybridgen.sim.objects.dims import ASSEMBLY, COFFEE, NEEDLE, POD, TRIPOD
-from hybridgen.sources.collect import EXPERTS
+from hybridgen.sources.collect import EXPERTS, collect_one
 from hybridgen.tasks import all_tasks, get_task
 
 from scene_helpers import collect_demo, replays_to_success
@@ -81,6 +81,23 @@ def test_threading_through_ring_and_near_misses():
     assert not needle_with_tip_at(-0.01)  # tip short of the ring
     assert not needle_with_tip_at(0.03, lateral=TRIPOD.ring_inner + TRIPOD.ring_tube + 0.01)  # beside the ring
     assert not needle_with_tip_at(NEEDLE.rod_end - NEEDLE.rod_start + 0.02)  # pushed all the way past
+    env.close()
+
+
+@pytest.mark.sim
+def test_coffee_lid_starts_open_like_mimicgen_and_the_expert_shuts_it():
+    """MimicGen's Coffee resets the lid to 2 pi / 3 (leaning back); the expert pushes it shut from its top edge."""
+    env = make_env("coffee_d1")
+    env.reset(3)
+    assert env.env.joint_qpos("coffee_machine", "lid_hinge") == pytest.approx(2 * np.pi / 3, abs=1e-6)
+    _settle(env, 20)  # friction holds it there: it neither falls shut nor swings back to its stop
+    assert env.env.joint_qpos("coffee_machine", "lid_hinge") == pytest.approx(2 * np.pi / 3, abs=0.01)
+    # the lid's outer corner clears the housing's front by more than a closed finger (2.2 cm)
+    corner_y = COFFEE.hinge[1] + 2 * COFFEE.lid_half[1] * np.cos(COFFEE.lid_open) - 2 * COFFEE.lid_half[2] * np.sin(COFFEE.lid_open)
+    assert corner_y - (COFFEE.hinge[1] - COFFEE.housing_gap) > 0.03
+    ep = collect_one(env, 3)
+    assert ep.success
+    assert env.env.joint_qpos("coffee_machine", "lid_hinge") < np.deg2rad(15)
     env.close()
 
 

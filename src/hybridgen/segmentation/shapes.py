@@ -44,7 +44,7 @@ FAMILY_EXTENTS: dict[str, dict[str, Box]] = {
         "needle": Box((0.05, 0.0, 0.0), (0.085, 0.011, 0.011)),
         "tripod": Box((0.01638, 0.0, 0.06541), (0.05565, 0.06365, 0.06859)),
     },
-    "coffee": {"coffee_pod": _POD, "coffee_machine": Box((0.0, 0.0615, 0.105), (0.06, 0.0895, 0.105))},
+    "coffee": {"coffee_pod": _POD, "coffee_machine": Box((0.0, 0.0465, 0.105), (0.06, 0.1045, 0.105))},
     "nut_assembly": {
         "square_nut": _SQUARE_NUT,
         "round_nut": Box((0.01569, 0.0, 0.0), (0.06956, 0.05386, 0.01)),

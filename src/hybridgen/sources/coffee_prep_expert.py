@@ -107,4 +107,4 @@ def coffee_prep_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Pha
     yield from pick_pod(rng, state)
     carry_h, drop_depth = rng.uniform(0.05, 0.08), rng.uniform(0.010, 0.016)
     push_r = rng.uniform(0.70, 0.85) * 2 * COFFEE.lid_half[1]
-    yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r)
+    yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r, theta0=COFFEE.prep_lid_open)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class NeedleDims:
@@ -45,9 +47,14 @@ class CoffeeDims:
     holder_wall: float = 0.005
     holder_depth: float = 0.042
     lid_half: tuple[float, float, float] = (0.034, 0.032, 0.003)
-    lid_open: float = 1.45  # radians at reset
-    lid_limit: float = 1.65
+    lid_open: float = 2.0 * np.pi / 3.0  # radians at reset: MimicGen's Coffee (leaning back, clear of the hand)
+    lid_limit: float = 2.2
     housing_half: tuple[float, float, float] = (0.06, 0.03, 0.105)
+    housing_gap: float = 0.075  # hinge to the housing's front: room behind the lid open at lid_open for a finger
+    # Coffee Preparation's machine keeps the earlier lid (open at reset, nearly upright) and housing
+    prep_lid_open: float = 1.45
+    prep_lid_limit: float = 1.65
+    prep_housing_gap: float = 0.045
     # optional drip plate in front of the pedestal (CoffeePreparation's mug area)
     mug_plate_half: tuple[float, float, float] = (0.05, 0.06, 0.003)
     mug_area_y: float = 0.11  # plate centre: a mug's handle clears the pedestal at any yaw

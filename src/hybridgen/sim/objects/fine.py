@@ -57,9 +57,12 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
     """Pedestal, cup-shaped pod holder (16 wall boxes) and a lid on a hinge (``lid_hinge``).
 
     The hinge has friction so the lid stays where it is pushed, as a real stiff lid does.
-    ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout.
+    ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout,
+    and keeps Coffee Preparation's lid (``prep_*``: open nearly upright, housing closer).
     """
     d = COFFEE
+    lid_open, lid_limit, gap = ((d.prep_lid_open, d.prep_lid_limit, d.prep_housing_gap) if mug_area
+                                else (d.lid_open, d.lid_limit, d.housing_gap))
     ph, y0 = d.pedestal_half, d.holder_y
     parts = [
         geom("box", "pedestal", pos=(0, y0, ph[2]), size=ph, rgba=_DARK),
@@ -77,20 +80,20 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
         )
     hs = d.housing_half
     hinge = d.hinge
-    parts.append(geom("box", "housing", pos=(0, hinge[1] - 0.045 - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
+    parts.append(geom("box", "housing", pos=(0, hinge[1] - gap - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
     parts.append(site("holder", (0, y0, d.floor_z)))
     if mug_area:
         parts += _mug_area()
     lh = d.lid_half
     lid = (
         f'<body name="lid" pos="{hinge[0]} {hinge[1]} {hinge[2]}">'
-        f'<joint name="lid_hinge" type="hinge" axis="1 0 0" range="-0.05 {d.lid_limit}" limited="true" damping="0.02" frictionloss="0.03" armature="0.001"/>'
+        f'<joint name="lid_hinge" type="hinge" axis="1 0 0" range="-0.05 {lid_limit}" limited="true" damping="0.02" frictionloss="0.03" armature="0.001"/>'
         + geom("box", "lid_plate", pos=(0, lh[1] + 0.001, lh[2]), size=lh, rgba=(0.6, 0.15, 0.15, 1), density="400")
         + site("lid_edge", (0, 2 * lh[1], 2 * lh[2]))
         + "</body>"
     )
     xml = "".join(parts) + lid
-    info = ObjectInfo(rest_z=0.0, init_qpos={"lid_hinge": d.lid_open})
+    info = ObjectInfo(rest_z=0.0, init_qpos={"lid_hinge": lid_open})
     return ProceduralObject(name, xml, info, free=False, top=2 * hs[2], radius=0.08)
 
 
