@@ -50,7 +50,7 @@ def test_scene_builds_steps_and_pod_starts_in_the_drawer(name):
             env.reset(seed)
             assert not env.is_success() and set(env.term_signals().values()) == {0}
             assert env.env.joint_qpos("drawer", "slide") == pytest.approx(0.0)
-            assert env.env.joint_qpos("coffee_machine", "lid_hinge") == pytest.approx(COFFEE.prep_lid_open)
+            assert env.env.joint_qpos("coffee_machine", "lid_hinge") == pytest.approx(COFFEE.lid_open)
             for obj, place in {**env.task.fixtures, "mug": env.task.movable["mug"]}.items():
                 xy = env.object_pose(obj)[:2, 3]
                 assert place.x[0] - 1e-6 <= xy[0] <= place.x[1] + 1e-6 and place.y[0] - 1e-6 <= xy[1] <= place.y[1] + 1e-6
@@ -88,7 +88,7 @@ def test_success_signals_and_near_misses():
         _settle(env)
         assert env.term_signals()["mug_place"] == 1 and env.is_success()  # all three
 
-        _set_joint(env, "coffee_machine", "lid_hinge", COFFEE.prep_lid_open)
+        _set_joint(env, "coffee_machine", "lid_hinge", COFFEE.lid_open)
         _settle(env, 5)
         assert env.term_signals()["mug_place"] == 1 and not env.is_success()  # mug placed, lid open
 

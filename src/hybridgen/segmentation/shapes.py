@@ -60,7 +60,7 @@ FAMILY_EXTENTS: dict[str, dict[str, Box]] = {
     "mug_cleanup": {"mug": _MUG, "drawer": _CABINET},
     "coffee_preparation": {
         "mug": _MUG,
-        "coffee_machine": Box((0.0, 0.124, 0.105), (0.06, 0.152, 0.105)),  # with the drip plate in front
+        "coffee_machine": Box((0.0, 0.109, 0.105), (0.06, 0.167, 0.105)),  # with the drip plate in front
         "drawer": _CABINET,
         "coffee_pod": _POD,
     },

@@ -160,9 +160,9 @@ def mug_placed(env) -> bool:
 def mug_on_machine(env) -> bool:
     """The mug placed (above) and let go of.
 
-    MimicGen's signal also waits for the lid to open (its lid starts closed), which comes after
-    the release; ours starts open, so the release stands in for it and the subtask still ends
-    after the hand lets go.
+    MimicGen's signal also waits for the lid to open past 2.08 rad (its lid starts closed), which
+    comes after the release; ours starts open at Coffee's 2 pi / 3, where MimicGen's stands once
+    opened, so the release stands in for the opening and the subtask still ends after the hand lets go.
     """
     return bool(mug_placed(env) and not env.grasping("mug"))
 

@@ -2,7 +2,7 @@
 
 The mug is taken round its body from above, fingers across it (the handle between them
 stays out of the way) and set down on the drip plate turned so the hand's long axis runs
-along the machine's front, clear of the pedestal and the open lid. The drawer is hooked
+along the machine's front, clear of the pedestal and the open lid (leaning back, as in Coffee). The drawer is hooked
 open as in the cleanup tasks; the pod is picked from the drawer with the hand's long axis
 along the drawer's width, then Coffee's insertion and lid sweep finish the task.
 """
@@ -107,4 +107,4 @@ def coffee_prep_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Pha
     yield from pick_pod(rng, state)
     carry_h, drop_depth = rng.uniform(0.05, 0.08), rng.uniform(0.010, 0.016)
     push_r = rng.uniform(0.70, 0.85) * 2 * COFFEE.lid_half[1]
-    yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r, theta0=COFFEE.prep_lid_open)
+    yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r)

@@ -51,10 +51,6 @@ class CoffeeDims:
     lid_limit: float = 2.2
     housing_half: tuple[float, float, float] = (0.06, 0.03, 0.105)
     housing_gap: float = 0.075  # hinge to the housing's front: room behind the lid open at lid_open for a finger
-    # Coffee Preparation's machine keeps the earlier lid (open at reset, nearly upright) and housing
-    prep_lid_open: float = 1.45
-    prep_lid_limit: float = 1.65
-    prep_housing_gap: float = 0.045
     # optional drip plate in front of the pedestal (CoffeePreparation's mug area)
     mug_plate_half: tuple[float, float, float] = (0.05, 0.06, 0.003)
     mug_area_y: float = 0.11  # plate centre: a mug's handle clears the pedestal at any yaw

@@ -57,12 +57,10 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
     """Pedestal, cup-shaped pod holder (16 wall boxes) and a lid on a hinge (``lid_hinge``).
 
     The hinge has friction so the lid stays where it is pushed, as a real stiff lid does.
-    ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout,
-    and keeps Coffee Preparation's lid (``prep_*``: open nearly upright, housing closer).
+    ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout.
     """
     d = COFFEE
-    lid_open, lid_limit, gap = ((d.prep_lid_open, d.prep_lid_limit, d.prep_housing_gap) if mug_area
-                                else (d.lid_open, d.lid_limit, d.housing_gap))
+    lid_open, lid_limit, gap = d.lid_open, d.lid_limit, d.housing_gap
     ph, y0 = d.pedestal_half, d.holder_y
     parts = [
         geom("box", "pedestal", pos=(0, y0, ph[2]), size=ph, rgba=_DARK),
