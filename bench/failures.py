@@ -20,6 +20,8 @@ the compare cells. Every failed attempt gets one cause, read from its per-step r
 
 Beside the causes it prints medians (successes / failures) of the hand's lag behind its target
 when the fingers close on the object and when they first open in the last subtask (the release),
+of how far the hand is at the release from where the chosen source's hand was at its release, both
+seen from the target object (GRT moves the hand with today's grasp; MimicGen keeps the source's),
 and the successes binned by how far the last subtask's reference object is turned from the chosen
 source's (the transform that carries the source's path into the scene).
 
@@ -106,6 +108,33 @@ def _lag_at_release(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> float:
     return float(np.linalg.norm(np.asarray(ep.target_pose)[t, :3, 3] - np.asarray(ep.eef_pose)[t, :3, 3]))
 
 
+def _release_step(grip: np.ndarray, start: int, end: int) -> int | None:
+    """First step in [start, end) with the fingers open (the release of a carrying last subtask)."""
+    opened = np.flatnonzero(grip[start:end] <= 0)
+    return start + int(opened[0]) if len(opened) else None
+
+
+def _hand_vs_source(ep, task: TaskSpec, src: SourceDemo, bounds: list[tuple[int, int]]) -> float:
+    """Distance (m) between the hand at the release and the source's hand at its release, both seen from the target object.
+
+    GRT carries the held object's path, so a grasp unlike the source's puts the hand elsewhere around
+    the target object (Coffee: against the lid); MimicGen carries the hand's path, so this stays small.
+    The source's last subtask starts where its previous subtask's signal first fires. nan without a release.
+    """
+    k = len(bounds) - 1
+    ref, prev = task.subtasks[k].object_ref, task.subtasks[k - 1].term_signal if k > 0 else None
+    if not task.held_in(k) or prev is None or prev not in src.signals:
+        return float("nan")
+    t = _release_step(np.asarray(ep.gripper_action).ravel(), *bounds[k])
+    fired = np.flatnonzero(np.asarray(src.signals[prev]).ravel() > 0)
+    u = _release_step(np.asarray(src.gripper_action).ravel(), int(fired[0]), len(src.gripper_action)) if len(fired) else None
+    if t is None or u is None:
+        return float("nan")
+    now = G.pose_inv(np.asarray(ep.object_poses[ref])[t]) @ np.asarray(ep.eef_pose)[t]
+    was = G.pose_inv(np.asarray(src.object_poses[ref])[u]) @ np.asarray(src.eef_pose)[u]
+    return float(np.linalg.norm(now[:3, 3] - was[:3, 3]))
+
+
 def _placement_error(ep, task: TaskSpec, src: SourceDemo) -> float:
     """Distance (m) between where the held object ended, seen from the target object, and where the source left it."""
     k = len(task.subtasks) - 1
@@ -142,6 +171,7 @@ def classify(r: AttemptResult, task: TaskSpec, sources: list[SourceDemo], lag_to
     out["lag_at_release_m"] = _lag_at_release(ep, task, bounds)
     out["ref_turn_deg"], out["ref_shift_m"] = _ref_change(ep, task, sources[r.src_demo_inds[-1]], bounds[-1][0])
     out["placement_error_m"] = _placement_error(ep, task, sources[r.src_demo_inds[-1]])
+    out["hand_vs_source_m"] = _hand_vs_source(ep, task, sources[r.src_demo_inds[-1]], bounds)
     if r.success:
         out["cause"] = None
     elif r.failed_subtask is not None and r.failed_subtask == grasp_k:
@@ -177,7 +207,7 @@ def report(task: str, res: dict[str, list[dict]], subtasks: int = 0) -> str:
     for cause in CAUSES:
         lines.append(f"{cause:<34}" + "".join(f"{sum(x['cause'] == cause for x in r):>16}" for r in res.values()))
     for key, name in (("lag_at_close_m", "hand lag at the grasp, mm"), ("lag_at_release_m", "hand lag at the release, mm"),
-                      ("placement_error_m", "placement vs source, mm")):
+                      ("placement_error_m", "placement vs source, mm"), ("hand_vs_source_m", "release hand vs source, mm")):
         for ok in (True, False):
             cells = "".join(f"{1000 * _median(r, key, ok):>16.1f}" for r in res.values())
             lines.append(f"{name + (' (ok)' if ok else ' (fail)'):<34}" + cells)

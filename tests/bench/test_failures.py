@@ -1,4 +1,5 @@
-"""bench/failures.py's per-attempt causes, on hand-made records: a lid sweep after the release is not a drop."""
+"""bench/failures.py's per-attempt causes, on hand-made records: a lid sweep after the release is not a drop;
+the hand at the release is measured against the source's hand at its own release, from the target object."""
 
 from __future__ import annotations
 
@@ -43,6 +44,24 @@ def test_lag_at_release_reads_the_first_opening_of_the_last_subtask() -> None:
     lag = failures._lag_at_release(_coffee_record(None), task, [(0, 10), (10, 40)])
     assert abs(lag - 0.02) < 1e-9
     assert failures._first_closed_run(_coffee_record(None).gripper_action.ravel(), 10, 40) == (10, 30)
+
+
+def test_hand_vs_source_compares_the_two_releases_in_the_target_frame() -> None:
+    task = get_task("coffee_d1")
+    ep = _coffee_record(None)
+    prev = task.subtasks[0].term_signal
+    src = _coffee_record(None)  # the same record, its hand 6 mm further along machine y at its release
+    src.eef_pose = src.eef_pose.copy()
+    src.eef_pose[30, 1, 3] += 0.006
+    src.signals = {prev: (np.arange(40) >= 10).astype(float)}
+    machine = np.tile(np.eye(4), (40, 1, 1))
+    machine[:, :3, 3] = [0.5, 0.0, 0.0]  # the source's machine elsewhere: only the hand relative to it counts
+    src.object_poses = {**src.object_poses, "coffee_machine": machine}
+    src.eef_pose[:, 0, 3] += 0.5
+    d = failures._hand_vs_source(ep, task, src, [(0, 10), (10, 40)])
+    assert abs(d - 0.006) < 1e-9
+    src.signals = {prev: np.zeros(40)}  # the source's previous subtask never ended: nothing to compare
+    assert np.isnan(failures._hand_vs_source(ep, task, src, [(0, 10), (10, 40)]))
 
 
 def test_ref_change_reads_the_turn_and_shift_of_the_reference_object() -> None:
