@@ -94,24 +94,20 @@ def _dropped(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> int | None:
     return None
 
 
-def _lag_at_release(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> float:
-    """Hand-to-target distance (m) when the fingers first open in the last subtask (nan if they never do)."""
-    k = len(bounds) - 1
-    a, b = bounds[k]
-    grip = np.asarray(ep.gripper_action).ravel()
-    if not task.held_in(k) or b <= a:
-        return float("nan")
-    opened = np.flatnonzero(grip[a:b] <= 0)
-    if not len(opened):
-        return float("nan")
-    t = a + int(opened[0])
-    return float(np.linalg.norm(np.asarray(ep.target_pose)[t, :3, 3] - np.asarray(ep.eef_pose)[t, :3, 3]))
-
-
 def _release_step(grip: np.ndarray, start: int, end: int) -> int | None:
     """First step in [start, end) with the fingers open (the release of a carrying last subtask)."""
     opened = np.flatnonzero(grip[start:end] <= 0)
     return start + int(opened[0]) if len(opened) else None
+
+
+def _lag_at_release(ep, task: TaskSpec, bounds: list[tuple[int, int]]) -> float:
+    """Hand-to-target distance (m) when the fingers first open in the last subtask (nan if they never do)."""
+    k = len(bounds) - 1
+    a, b = bounds[k]
+    t = _release_step(np.asarray(ep.gripper_action).ravel(), a, b) if task.held_in(k) and b > a else None
+    if t is None:
+        return float("nan")
+    return float(np.linalg.norm(np.asarray(ep.target_pose)[t, :3, 3] - np.asarray(ep.eef_pose)[t, :3, 3]))
 
 
 def _hand_vs_source(ep, task: TaskSpec, src: SourceDemo, bounds: list[tuple[int, int]]) -> float:

@@ -2,9 +2,9 @@
 
 The mug is taken round its body from above, fingers across it (the handle between them
 stays out of the way) and set down on the drip plate turned so the hand's long axis runs
-along the machine's front, clear of the pedestal and the open lid (leaning back, as in Coffee). The drawer is hooked
-open as in the cleanup tasks; the pod is picked from the drawer with the hand's long axis
-along the drawer's width, then Coffee's insertion and lid sweep finish the task.
+along the machine's front, clear of the pedestal and the open lid (leaning back, as in Coffee).
+The drawer is hooked open as in the cleanup tasks; the pod is picked from the drawer with the
+hand's long axis along the drawer's width, then Coffee's insertion and lid sweep finish the task.
 """
 
 from __future__ import annotations

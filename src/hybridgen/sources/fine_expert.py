@@ -14,6 +14,7 @@ import numpy as np
 from .. import geometry as G
 from ..sim.interface import Simulator
 from ..sim.objects.dims import COFFEE, NEEDLE, POD
+from .cleanup_expert import _FINGER_HALF
 from .expert import Phase
 from .pick_place import eef_for as _eef_for
 from .pick_place import hold as _hold
@@ -102,7 +103,6 @@ def _lid_tip_target(e: Simulator, theta: float, r: float, h: float) -> np.ndarra
 
 
 _EDGE_PUSH_FROM = 1.62  # rad: above this the lid leans back and the finger pushes its top edge
-_FINGER_HALF = 0.011  # closed fingers' half thickness across the hand's long axis
 _EDGE_BELOW = 0.012  # the edge touches the fingers this far above the grip site
 
 
@@ -115,12 +115,12 @@ def _behind_edge(e: Simulator, theta: float, back: float) -> np.ndarray:
     return m[:3, :3] @ (corner + np.array([0.0, -back, -_EDGE_BELOW])) + m[:3, 3]
 
 
-def _behind_lid_edge(theta0: float, hand_rot) -> Iterator[Phase]:
-    """Down behind the top edge of a lid open past upright (it leans back over the housing side)."""
+def _behind_lid_edge(hand_rot) -> Iterator[Phase]:
+    """Down behind the top edge of the lid, open at reset past upright (it leans back over the housing side)."""
     gap = 0.006
 
     def at(dz: float):
-        return lambda e: G.make_pose(_behind_edge(e, theta0, _FINGER_HALF + gap) + [0, 0, dz], hand_rot(e))
+        return lambda e: G.make_pose(_behind_edge(e, COFFEE.lid_open, _FINGER_HALF + gap) + [0, 0, dz], hand_rot(e))
 
     yield Phase("over_lid", at(0.06), 1.0, pos_tol=0.01, rot_tol=0.08)
     yield Phase("behind_lid", at(0.0), 1.0, pos_tol=0.004, rot_tol=0.05, speed=0.6, noise_scale=0.4)
@@ -154,13 +154,12 @@ def coffee_phases(env: Simulator, rng: np.random.Generator) -> Iterator[Phase]:
     yield from insert_pod_close_lid(rng, state, carry_h, drop_depth, push_r)
 
 
-def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, drop_depth: float, push_r: float,
-                         theta0: float = COFFEE.lid_open) -> Iterator[Phase]:
+def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, drop_depth: float, push_r: float) -> Iterator[Phase]:
     """With the pod in the hand: lift, carry over the holder, lower it in, let go, sweep the lid shut.
 
     Shared by Coffee and Coffee Preparation; the hand turns to fingers-along-the-hinge on the way.
-    ``theta0`` is the lid's angle before the sweep: open past ``_EDGE_PUSH_FROM`` it leans back over
-    where a finger would push its face, so the sweep starts at its top edge.
+    The lid stands open past ``_EDGE_PUSH_FROM`` (MimicGen's 2 pi / 3), leaning back over where a
+    finger would push its face, so the sweep starts at its top edge and goes on to its face.
     """
 
     def hand_rot(e: Simulator) -> np.ndarray:
@@ -196,20 +195,12 @@ def insert_pod_close_lid(rng: np.random.Generator, state: dict, carry_h: float, 
     yield _hold("release", -1.0, int(rng.integers(6, 10)))
     yield _rise(state, "retract", 0.06, -1.0)
 
-    edge = theta0 > _EDGE_PUSH_FROM
-    if edge:
-        yield from _behind_lid_edge(theta0, hand_rot)
-    else:
-        def behind_lid(dz: float, h: float):
-            return lambda e: G.make_pose(_lid_tip_target(e, theta0, push_r, h) + [0, 0, dz], hand_rot(e))
-
-        yield Phase("over_lid", behind_lid(0.06, 0.012), 1.0, pos_tol=0.01, rot_tol=0.08)
-        yield Phase("behind_lid", behind_lid(0.0, 0.012), 1.0, pos_tol=0.004, rot_tol=0.05, speed=0.6, noise_scale=0.4)
+    yield from _behind_lid_edge(hand_rot)
 
     def sweep(e: Simulator) -> np.ndarray:
         # the hand leads the lid by a fixed angle: it follows the lid down as it gives way
         angle = e.joint_qpos("coffee_machine", "lid_hinge")
-        if edge and angle > _EDGE_PUSH_FROM:  # leaning back: only the top edge faces a finger coming from behind
+        if angle > _EDGE_PUSH_FROM:  # leaning back: only the top edge faces a finger coming from behind
             return G.make_pose(_behind_edge(e, angle - 0.3, _FINGER_HALF - 0.002), hand_rot(e))
         theta = max(angle - 0.35, -0.15)
         return G.make_pose(_lid_tip_target(e, theta, push_r, 0.004), hand_rot(e))

@@ -60,7 +60,6 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
     ``mug_area`` adds a drip plate in front (+y) with site ``mug_area`` and a visual spout.
     """
     d = COFFEE
-    lid_open, lid_limit, gap = d.lid_open, d.lid_limit, d.housing_gap
     ph, y0 = d.pedestal_half, d.holder_y
     parts = [
         geom("box", "pedestal", pos=(0, y0, ph[2]), size=ph, rgba=_DARK),
@@ -78,20 +77,20 @@ def coffee_machine(name: str = "coffee_machine", mug_area: bool = False) -> Proc
         )
     hs = d.housing_half
     hinge = d.hinge
-    parts.append(geom("box", "housing", pos=(0, hinge[1] - gap - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
+    parts.append(geom("box", "housing", pos=(0, hinge[1] - d.housing_gap - hs[1], hs[2]), size=hs, rgba=(0.5, 0.1, 0.1, 1)))
     parts.append(site("holder", (0, y0, d.floor_z)))
     if mug_area:
         parts += _mug_area()
     lh = d.lid_half
     lid = (
         f'<body name="lid" pos="{hinge[0]} {hinge[1]} {hinge[2]}">'
-        f'<joint name="lid_hinge" type="hinge" axis="1 0 0" range="-0.05 {lid_limit}" limited="true" damping="0.02" frictionloss="0.03" armature="0.001"/>'
+        f'<joint name="lid_hinge" type="hinge" axis="1 0 0" range="-0.05 {d.lid_limit}" limited="true" damping="0.02" frictionloss="0.03" armature="0.001"/>'
         + geom("box", "lid_plate", pos=(0, lh[1] + 0.001, lh[2]), size=lh, rgba=(0.6, 0.15, 0.15, 1), density="400")
         + site("lid_edge", (0, 2 * lh[1], 2 * lh[2]))
         + "</body>"
     )
     xml = "".join(parts) + lid
-    info = ObjectInfo(rest_z=0.0, init_qpos={"lid_hinge": lid_open})
+    info = ObjectInfo(rest_z=0.0, init_qpos={"lid_hinge": d.lid_open})
     return ProceduralObject(name, xml, info, free=False, top=2 * hs[2], radius=0.08)
 
 
